@@ -1,0 +1,13 @@
+"""Discrete Policy (Wu, Zhu et al., ICRA 2025) as a LeRobot policy plugin: `--policy.type=discrete`."""
+
+from .configuration_discrete import DiscreteConfig
+from .modeling_discrete import DiscretePolicy
+from .processor_discrete import make_discrete_pre_post_processors
+from .schedulers import DiscreteTwoStageSchedulerConfig
+
+__all__ = [
+    "DiscreteConfig",
+    "DiscretePolicy",
+    "DiscreteTwoStageSchedulerConfig",
+    "make_discrete_pre_post_processors",
+]

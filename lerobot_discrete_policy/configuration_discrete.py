@@ -1,0 +1,265 @@
+"""Configuration of Discrete Policy (Wu, Zhu et al., ICRA 2025) for LeRobot."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lerobot.configs import NormalizationMode, PreTrainedConfig
+from lerobot.configs.types import FeatureType
+from lerobot.optim import AdamWConfig
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+
+from .schedulers import DiscreteTwoStageSchedulerConfig
+
+TRAINING_STAGES = ("both", "vqvae", "diffusion")
+VISION_BACKBONES = (
+    "efficientnet_b0",
+    "efficientnet_b1",
+    "efficientnet_b2",
+    "efficientnet_b3",
+    "efficientnet_b4",
+    "resnet18",
+    "resnet34",
+    "resnet50",
+)
+
+
+@PreTrainedConfig.register_subclass("discrete")
+@dataclass
+class DiscreteConfig(PreTrainedConfig):
+    """Configuration for `DiscretePolicy`. Defaults are the paper's (its §Network Architecture and Table 5).
+
+    Inputs / outputs:
+        n_obs_steps: Observation steps given to the policy. Discrete Policy conditions on the current step only.
+        chunk_size: Action chunk length `h` the VQ-VAE encodes and the decoder predicts (paper ablation: 16/32,
+            best 32).
+        n_action_steps: Actions of each predicted chunk executed before predicting again (`<= chunk_size`).
+        normalization_mapping: Feature type -> normalization mode. Images stay in [0, 1] (IDENTITY) because the
+            vision backbone applies its own ImageNet normalization; state and action are standardized.
+
+    Observation encoders (paper §Network Architecture):
+        vision_backbone: torchvision backbone for every camera: `efficientnet_b0..b4` or `resnet18/34/50`.
+            Paper: EfficientNet-B3.
+        pretrained_backbone_weights: torchvision weights name (e.g. `EfficientNet_B3_Weights.IMAGENET1K_V1`), or
+            None for random init (the only option on machines that cannot download).
+        use_film: Condition the vision backbone on the instruction with FiLM after every stage (RT-1 style,
+            zero-initialised so the backbone starts as the pretrained one).
+        share_camera_backbone: One backbone for all cameras (False: one backbone per camera).
+        resize_images_to: `[H, W]` every camera is resized to before the backbone, or None to keep the dataset's
+            size (then all cameras must have the same shape). Also makes a policy trained at one resolution run on
+            an env rendering another.
+        use_language: Condition on the instruction (`task`). Needs `text_encoder_name`.
+        text_encoder_name: Hugging Face model id or local directory of the pretrained text encoder and its
+            tokenizer. Paper: DistilBERT.
+        tokenizer_max_length: Token budget for an instruction (longer ones are truncated).
+        hidden_dim: Width of every token the transformers see (paper: 512); the proprioception MLP maps to it.
+        n_heads: Attention heads of the VQ-VAE transformers.
+        dim_feedforward: Feed-forward width of the transformer layers.
+        dropout: Dropout in the transformer layers.
+
+    Action VQ-VAE (stage 1):
+        n_encoder_layers: Layers of the transformer encoder `E(a, m)` (paper: 4).
+        n_decoder_layers: Layers of the transformer decoder `D(z_e, l, o)` (paper: 7).
+        n_latent: Latent embeddings per chunk (paper ablation 1/8/16, best 8).
+        latent_dim: Dimension `f` of each latent embedding and code (paper ablation 32/64/128, best 128).
+        codebook_size: Codebook categories `c` (paper ablation 256/512/1024, best 1024).
+        vq_beta: `β` weighting both the codebook and the commitment term of the VQ loss (paper: 1.0).
+
+    Latent diffusion model (stage 2):
+        separate_denoiser_encoder: False: the denoiser is conditioned on the frozen stage-1 observation encoder
+            (no image backbone to train in stage 2, features are those the decoder reads). True: the denoiser gets
+            its own observation encoder, trained in stage 2.
+        unet_down_dims: Channels of each level of the 1-D conditional UNet over the `n_latent` tokens. A level
+            halves the token axis only while its length is even, so any `n_latent` works.
+        unet_kernel_size: Convolution kernel size of the UNet.
+        unet_n_groups: GroupNorm groups of the UNet blocks (divides every `unet_down_dims` entry).
+        diffusion_step_embed_dim: Width of the sinusoidal diffusion-step embedding.
+        use_film_scale_modulation: FiLM in the UNet modulates scale and bias (False: bias only).
+        num_train_timesteps: DDIM training timesteps.
+        num_inference_steps: DDIM denoising steps per predicted chunk.
+        beta_schedule, beta_start, beta_end: DDIM noise schedule.
+        prediction_type: `epsilon` (the paper's objective) or `sample`.
+
+    Two-stage training:
+        training_stage: `both`: one `lerobot-train` run, the first `vqvae_steps` optimizer steps train the VQ-VAE
+            and observation encoders, the rest the latent diffusion model with them frozen. `vqvae`: stage 1 only.
+            `diffusion`: stage 2 only, starting from a stage-1 checkpoint given with `--policy.path`.
+        vqvae_steps: Stage-1 optimizer steps when `training_stage=both`.
+        optimizer_lr: Peak learning rate of both stages.
+        optimizer_lr_backbone: Learning rate of the vision backbone(s) (lower, as ACT does, to keep pretrained
+            features).
+        optimizer_weight_decay: AdamW weight decay.
+        optimizer_grad_clip_norm: Gradient clipping norm.
+        scheduler_warmup_steps: Linear warm-up at the start of each stage; stage 1 then stays constant, stage 2
+            decays with a cosine.
+    """
+
+    n_obs_steps: int = 1
+    chunk_size: int = 32
+    n_action_steps: int = 16
+
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "VISUAL": NormalizationMode.IDENTITY,
+            "STATE": NormalizationMode.MEAN_STD,
+            "ENV": NormalizationMode.MEAN_STD,
+            "ACTION": NormalizationMode.MEAN_STD,
+        }
+    )
+
+    # Observation encoders.
+    vision_backbone: str = "efficientnet_b3"
+    pretrained_backbone_weights: str | None = "EfficientNet_B3_Weights.IMAGENET1K_V1"
+    use_film: bool = True
+    share_camera_backbone: bool = True
+    resize_images_to: list[int] | None = None
+    use_language: bool = True
+    text_encoder_name: str = "distilbert-base-uncased"
+    tokenizer_max_length: int = 48
+    hidden_dim: int = 512
+    n_heads: int = 8
+    dim_feedforward: int = 2048
+    dropout: float = 0.1
+
+    # Action VQ-VAE.
+    n_encoder_layers: int = 4
+    n_decoder_layers: int = 7
+    n_latent: int = 8
+    latent_dim: int = 128
+    codebook_size: int = 1024
+    vq_beta: float = 1.0
+
+    # Latent diffusion model.
+    separate_denoiser_encoder: bool = False
+    unet_down_dims: list[int] = field(default_factory=lambda: [256, 512, 1024])
+    unet_kernel_size: int = 3
+    unet_n_groups: int = 8
+    diffusion_step_embed_dim: int = 128
+    use_film_scale_modulation: bool = True
+    num_train_timesteps: int = 100
+    num_inference_steps: int = 10
+    beta_schedule: str = "squaredcos_cap_v2"
+    beta_start: float = 0.0001
+    beta_end: float = 0.02
+    prediction_type: str = "epsilon"
+
+    # Two-stage training.
+    training_stage: str = "both"
+    vqvae_steps: int = 20_000
+    optimizer_lr: float = 1e-4
+    optimizer_lr_backbone: float = 1e-5
+    optimizer_weight_decay: float = 1e-4
+    optimizer_grad_clip_norm: float = 10.0
+    scheduler_warmup_steps: int = 500
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not 1 <= self.n_action_steps <= self.chunk_size:
+            raise ValueError(
+                f"n_action_steps={self.n_action_steps} must be in [1, chunk_size={self.chunk_size}]: the policy "
+                "executes actions from one predicted chunk of `chunk_size` actions."
+            )
+        if self.n_obs_steps != 1:
+            raise ValueError(f"n_obs_steps={self.n_obs_steps}: Discrete Policy conditions on the current step; use 1.")
+        if self.vision_backbone not in VISION_BACKBONES:
+            raise ValueError(f"vision_backbone={self.vision_backbone!r} must be one of {VISION_BACKBONES}.")
+        if self.training_stage not in TRAINING_STAGES:
+            raise ValueError(f"training_stage={self.training_stage!r} must be one of {TRAINING_STAGES}.")
+        if self.training_stage == "both" and self.vqvae_steps < 1:
+            raise ValueError(f"vqvae_steps={self.vqvae_steps}: training_stage='both' needs at least one stage-1 step.")
+        for name in ("n_latent", "latent_dim", "chunk_size", "hidden_dim", "n_encoder_layers", "n_decoder_layers"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}={getattr(self, name)} must be >= 1.")
+        if self.codebook_size < 2:
+            raise ValueError(
+                f"codebook_size={self.codebook_size}: a codebook of fewer than 2 codes cannot encode different "
+                "action modes (paper: 256/512/1024)."
+            )
+        if self.hidden_dim % self.n_heads != 0:
+            raise ValueError(f"hidden_dim={self.hidden_dim} must be divisible by n_heads={self.n_heads}.")
+        if self.hidden_dim % 2 != 0:
+            raise ValueError(f"hidden_dim={self.hidden_dim} must be even (2-D sinusoidal image positions).")
+        if not self.unet_down_dims or any(d % self.unet_n_groups for d in self.unet_down_dims):
+            raise ValueError(
+                f"unet_down_dims={self.unet_down_dims} must be non-empty and every entry divisible by "
+                f"unet_n_groups={self.unet_n_groups}."
+            )
+        if not 1 <= self.num_inference_steps <= self.num_train_timesteps:
+            raise ValueError(
+                f"num_inference_steps={self.num_inference_steps} must be in [1, num_train_timesteps="
+                f"{self.num_train_timesteps}]."
+            )
+        if self.prediction_type not in ("epsilon", "sample"):
+            raise ValueError(f"prediction_type={self.prediction_type!r} must be 'epsilon' or 'sample'.")
+        if self.resize_images_to is not None and (
+            len(self.resize_images_to) != 2 or min(self.resize_images_to) < 32
+        ):
+            raise ValueError(f"resize_images_to={self.resize_images_to} must be [H, W] with H, W >= 32.")
+        if self.use_language:
+            self._check_text_encoder_source()
+
+    def _check_text_encoder_source(self) -> None:
+        """A path-like `text_encoder_name` must exist: a typo must not surface as a Hub lookup error."""
+        name = self.text_encoder_name
+        looks_local = name.startswith(("/", "./", "../", "~")) or Path(name).exists()
+        if looks_local and not (Path(name).expanduser() / "config.json").is_file():
+            raise FileNotFoundError(
+                f"text_encoder_name={name!r} is a path but holds no Hugging Face model (no config.json there). "
+                "Give a local model directory with its tokenizer, or a Hub id such as 'distilbert-base-uncased'."
+            )
+
+    # LeRobot hooks --------------------------------------------------------------------------------------------
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        return AdamWConfig(
+            lr=self.optimizer_lr,
+            weight_decay=self.optimizer_weight_decay,
+            grad_clip_norm=self.optimizer_grad_clip_norm,
+        )
+
+    def get_scheduler_preset(self) -> DiscreteTwoStageSchedulerConfig:
+        return DiscreteTwoStageSchedulerConfig(
+            num_warmup_steps=self.scheduler_warmup_steps,
+            training_stage=self.training_stage,
+            vqvae_steps=self.vqvae_steps,
+        )
+
+    def validate_features(self) -> None:
+        """Checks the dataset/env features against what the model can take. Called by `DiscretePolicy`."""
+        if self.action_feature is None:
+            raise ValueError(
+                f"Discrete Policy needs an '{ACTION}' output feature; got outputs "
+                f"{sorted(self.output_features or {})}."
+            )
+        if len(self.action_feature.shape) != 1:
+            raise ValueError(f"'{ACTION}' must be a vector, got shape {tuple(self.action_feature.shape)}.")
+        if not self.image_features and self.robot_state_feature is None and self.env_state_feature is None:
+            raise ValueError(
+                "Discrete Policy needs at least one input among images ('observation.image(s).*'), "
+                f"'{OBS_STATE}' and '{OBS_ENV_STATE}'; got inputs {sorted(self.input_features or {})}."
+            )
+        shapes = {key: tuple(ft.shape) for key, ft in self.image_features.items()}
+        for key, shape in shapes.items():
+            if len(shape) != 3 or shape[0] != 3:
+                raise ValueError(f"Camera '{key}' must be an RGB image (3, H, W), got shape {shape}.")
+        if self.resize_images_to is None and len(set(shapes.values())) > 1:
+            raise ValueError(
+                f"Cameras have different shapes {shapes}; they are batched through one backbone, so set "
+                "--policy.resize_images_to='[H, W]' to bring them to one size."
+            )
+        for key, ft in self.input_features.items():
+            if ft.type in (FeatureType.STATE, FeatureType.ENV) and len(ft.shape) != 1:
+                raise ValueError(f"'{key}' must be a vector, got shape {tuple(ft.shape)}.")
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> list[int]:
+        return list(range(self.chunk_size))
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None

@@ -1,0 +1,165 @@
+"""The latent diffusion model of Discrete Policy (paper §Latent Diffusion Model).
+
+A 1-D conditional UNet `H(z^k, l, o, k)` over the `n_latent` quantized tokens (channels = latent_dim) predicts the
+noise; DDIM (diffusers) denoises Gaussian noise into `z_h` at inference. Latents are standardized with statistics
+taken from the first stage-2 batch, because raw codebook vectors are not at the unit scale DDIM assumes.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F  # noqa: N812
+from diffusers.schedulers.scheduling_ddim import DDIMScheduler
+from lerobot.policies.diffusion.modeling_diffusion import (
+    DiffusionConditionalResidualBlock1d,
+    DiffusionConv1dBlock,
+    DiffusionSinusoidalPosEmb,
+)
+from torch import Tensor, nn
+
+from .configuration_discrete import DiscreteConfig
+
+
+class LatentUnet1d(nn.Module):
+    """Conditional 1-D UNet over the token axis with FiLM conditioning on (diffusion step, observation).
+
+    Input and output are both (B, n_latent, latent_dim), as the paper requires. A level halves the token axis
+    only while it is even, so 1, 8 or 16 latent tokens all work.
+    """
+
+    def __init__(
+        self,
+        latent_dim: int,
+        n_latent: int,
+        global_cond_dim: int,
+        down_dims: list[int],
+        kernel_size: int,
+        n_groups: int,
+        step_embed_dim: int,
+        use_film_scale_modulation: bool,
+    ):
+        super().__init__()
+        self.step_encoder = nn.Sequential(
+            DiffusionSinusoidalPosEmb(step_embed_dim),
+            nn.Linear(step_embed_dim, step_embed_dim * 4),
+            nn.Mish(),
+            nn.Linear(step_embed_dim * 4, step_embed_dim),
+        )
+        block = {
+            "cond_dim": step_embed_dim + global_cond_dim,
+            "kernel_size": kernel_size,
+            "n_groups": n_groups,
+            "use_film_scale_modulation": use_film_scale_modulation,
+        }
+        in_out = list(zip([latent_dim, *down_dims[:-1]], down_dims, strict=True))
+        length, resample = n_latent, []
+        for i in range(len(in_out)):
+            can_halve = i < len(in_out) - 1 and length % 2 == 0 and length >= 2
+            resample.append(can_halve)
+            length = length // 2 if can_halve else length
+
+        self.down = nn.ModuleList(
+            nn.ModuleList(
+                [
+                    DiffusionConditionalResidualBlock1d(c_in, c_out, **block),
+                    DiffusionConditionalResidualBlock1d(c_out, c_out, **block),
+                    nn.Conv1d(c_out, c_out, 3, 2, 1) if halve else nn.Identity(),
+                ]
+            )
+            for (c_in, c_out), halve in zip(in_out, resample, strict=True)
+        )
+        self.mid = nn.ModuleList(
+            [DiffusionConditionalResidualBlock1d(down_dims[-1], down_dims[-1], **block) for _ in range(2)]
+        )
+        self.up = nn.ModuleList(
+            nn.ModuleList(
+                [
+                    DiffusionConditionalResidualBlock1d(c_out * 2, c_in, **block),
+                    DiffusionConditionalResidualBlock1d(c_in, c_in, **block),
+                    nn.ConvTranspose1d(c_in, c_in, 4, 2, 1) if halve else nn.Identity(),
+                ]
+            )
+            for (c_in, c_out), halve in reversed(list(zip(in_out[1:], resample[:-1], strict=True)))
+        )
+        self.final = nn.Sequential(
+            DiffusionConv1dBlock(down_dims[0], down_dims[0], kernel_size, n_groups=n_groups),
+            nn.Conv1d(down_dims[0], latent_dim, 1),
+        )
+
+    def forward(self, x: Tensor, timestep: Tensor, global_cond: Tensor) -> Tensor:
+        """x: (B, n_latent, latent_dim), timestep: (B,), global_cond: (B, global_cond_dim) -> like x."""
+        x = x.transpose(1, 2)
+        cond = torch.cat([self.step_encoder(timestep), global_cond], dim=-1)
+        skips = []
+        for res1, res2, downsample in self.down:
+            x = res2(res1(x, cond), cond)
+            skips.append(x)
+            x = downsample(x)
+        for res in self.mid:
+            x = res(x, cond)
+        for res1, res2, upsample in self.up:
+            x = torch.cat([x, skips.pop()], dim=1)
+            x = upsample(res2(res1(x, cond), cond))
+        return self.final(x).transpose(1, 2)
+
+
+class LatentDiffusion(nn.Module):
+    """Denoiser `H` plus its DDIM noise scheduler and the latent standardization."""
+
+    def __init__(self, config: DiscreteConfig, global_cond_dim: int):
+        super().__init__()
+        self.config = config
+        self.denoiser = LatentUnet1d(
+            latent_dim=config.latent_dim,
+            n_latent=config.n_latent,
+            global_cond_dim=global_cond_dim,
+            down_dims=list(config.unet_down_dims),
+            kernel_size=config.unet_kernel_size,
+            n_groups=config.unet_n_groups,
+            step_embed_dim=config.diffusion_step_embed_dim,
+            use_film_scale_modulation=config.use_film_scale_modulation,
+        )
+        self.noise_scheduler = DDIMScheduler(
+            num_train_timesteps=config.num_train_timesteps,
+            beta_start=config.beta_start,
+            beta_end=config.beta_end,
+            beta_schedule=config.beta_schedule,
+            clip_sample=False,
+            set_alpha_to_one=True,
+            prediction_type=config.prediction_type,
+        )
+        self.register_buffer("latent_mean", torch.zeros(config.latent_dim))
+        self.register_buffer("latent_std", torch.ones(()))
+        self.register_buffer("latent_stats_ready", torch.zeros((), dtype=torch.bool))
+
+    @torch.no_grad()
+    def fit_latent_stats(self, z_e: Tensor) -> None:
+        """Fixes the standardization from a batch of target latents (B, n_latent, latent_dim), once."""
+        if bool(self.latent_stats_ready):
+            return
+        flat = z_e.reshape(-1, z_e.shape[-1])
+        self.latent_mean.copy_(flat.mean(0))
+        self.latent_std.copy_((flat - flat.mean(0)).std().clamp(min=1e-3))
+        self.latent_stats_ready.fill_(True)
+
+    def loss(self, z_e: Tensor, global_cond: Tensor) -> Tensor:
+        """`‖ε − H(z_e^k, l, o, k)‖²` (epsilon objective) on standardized latents."""
+        self.fit_latent_stats(z_e)
+        x0 = (z_e - self.latent_mean) / self.latent_std
+        noise = torch.randn_like(x0)
+        t = torch.randint(0, self.config.num_train_timesteps, (x0.shape[0],), device=x0.device)
+        pred = self.denoiser(self.noise_scheduler.add_noise(x0, noise, t), t, global_cond)
+        target = noise if self.config.prediction_type == "epsilon" else x0
+        return F.mse_loss(pred, target)
+
+    @torch.no_grad()
+    def sample(self, global_cond: Tensor, noise: Tensor | None = None) -> Tensor:
+        """K DDIM steps from Gaussian noise -> `z_h`: (B, n_latent, latent_dim) in codebook units."""
+        b = global_cond.shape[0]
+        shape = (b, self.config.n_latent, self.config.latent_dim)
+        x = noise if noise is not None else torch.randn(shape, device=global_cond.device, dtype=global_cond.dtype)
+        self.noise_scheduler.set_timesteps(self.config.num_inference_steps)
+        for t in self.noise_scheduler.timesteps:
+            ts = torch.full((b,), int(t), device=x.device, dtype=torch.long)
+            x = self.noise_scheduler.step(self.denoiser(x, ts, global_cond), t, x).prev_sample
+        return x * self.latent_std + self.latent_mean

@@ -1,0 +1,212 @@
+"""DiscretePolicy: the LeRobot `PreTrainedPolicy` orchestrating Discrete Policy's components (paper Fig. 2).
+
+Training stage 1: encode the action chunk, quantize it, decode it conditioned on observation + language.
+Training stage 2 (VQ-VAE frozen): denoise the chunk's quantized latents conditioned on observation + language.
+Inference: noise -> DDIM -> snap every token to its nearest code -> decode.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import torch
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION, OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS, OBS_STATE
+from lerobot.utils.device_utils import resolve_safetensors_device
+from safetensors.torch import load_model as load_model_as_safetensor
+from torch import Tensor, nn
+
+from .configuration_discrete import DiscreteConfig
+from .language_encoder import LanguageEncoder
+from .latent_diffusion import LatentDiffusion
+from .observation_encoder import ObservationEncoder, ObservationTokens
+from .schedulers import stage_of_step
+from .vqvae import ActionVQVAE, VectorQuantizer, vq_loss
+
+
+class DiscretePolicy(PreTrainedPolicy):
+    """Discrete Policy (Wu, Zhu et al., ICRA 2025) as a LeRobot policy."""
+
+    config_class = DiscreteConfig
+    name = "discrete"
+
+    def __init__(self, config: DiscreteConfig, **kwargs):
+        super().__init__(config)
+        config.validate_features()
+        self.config = config
+
+        self.language_encoder = LanguageEncoder(config.text_encoder_name) if config.use_language else None
+        text_dim = self.language_encoder.embed_dim if self.language_encoder is not None else None
+        self.observation_encoder = ObservationEncoder(config, text_dim)
+        state_ft = config.robot_state_feature
+        self.vqvae = ActionVQVAE(
+            action_dim=config.action_feature.shape[0],
+            state_dim=state_ft.shape[0] if state_ft is not None else None,
+            chunk_size=config.chunk_size,
+            n_latent=config.n_latent,
+            latent_dim=config.latent_dim,
+            codebook_size=config.codebook_size,
+            hidden_dim=config.hidden_dim,
+            n_encoder_layers=config.n_encoder_layers,
+            n_decoder_layers=config.n_decoder_layers,
+            n_heads=config.n_heads,
+            dim_feedforward=config.dim_feedforward,
+            dropout=config.dropout,
+        )
+        self.denoiser_observation_encoder = (
+            ObservationEncoder(config, text_dim) if config.separate_denoiser_encoder else None
+        )
+        cond_dim = self.observation_encoder.n_groups * config.hidden_dim
+        self.latent_diffusion = LatentDiffusion(config, global_cond_dim=cond_dim)
+
+        # Optimizer steps taken so far, and of those how many trained the VQ-VAE. Persisted with the weights so a
+        # resumed run, or a stage-2 run started from a stage-1 checkpoint, knows where it is.
+        self.register_buffer("optim_step", torch.zeros((), dtype=torch.long))
+        self.register_buffer("vqvae_steps_done", torch.zeros((), dtype=torch.long))
+        # Base seed of the training randomness (dropout, diffusion noise and timesteps), drawn from the global RNG
+        # that lerobot-train seeds with --seed. Each step reseeds from (base, step), so a resumed run replays the
+        # uninterrupted one exactly, whatever else consumed the global RNG meanwhile.
+        self.register_buffer("rng_seed", torch.randint(0, 2**31, (), dtype=torch.long))
+        self.reset()
+
+    # Stage bookkeeping ----------------------------------------------------------------------------------------
+
+    @property
+    def stage(self) -> int:
+        """1 while the VQ-VAE trains, 2 while the latent diffusion model trains."""
+        return stage_of_step(int(self.optim_step), self.config.training_stage, self.config.vqvae_steps)
+
+    def _stage1_modules(self) -> list[nn.Module]:
+        return [self.observation_encoder, self.vqvae]
+
+    def train(self, mode: bool = True) -> DiscretePolicy:
+        super().train(mode)
+        if mode and self.stage == 2:
+            # Stage 2 keeps the VQ-VAE and its encoders frozen, dropout off, even though lerobot-train calls
+            # policy.train() every step.
+            for m in self._stage1_modules():
+                m.eval()
+        return self
+
+    def update(self) -> None:
+        """Called by lerobot-train after each optimizer step."""
+        if self.stage == 1:
+            self.vqvae_steps_done += 1
+        self.optim_step += 1
+
+    def get_optim_params(self) -> list[dict]:
+        """Param groups tagged with their training stage for the `discrete_two_stage` LR schedule."""
+        backbone = {id(p) for p in self.observation_encoder.backbones.parameters()}
+        stage1 = [p for m in self._stage1_modules() for p in m.parameters()]
+        stage2 = list(self.latent_diffusion.parameters())
+        if self.denoiser_observation_encoder is not None:
+            stage2 += list(self.denoiser_observation_encoder.parameters())
+        groups = [
+            {"params": [p for p in stage1 if id(p) not in backbone], "stage": 1},
+            {"params": [p for p in stage1 if id(p) in backbone], "stage": 1, "lr": self.config.optimizer_lr_backbone},
+            {"params": stage2, "stage": 2},
+        ]
+        return [g for g in groups if g["params"]]
+
+    # Encoders -------------------------------------------------------------------------------------------------
+
+    def _text_embedding(self, batch: dict[str, Tensor]) -> Tensor | None:
+        if self.language_encoder is None:
+            return None
+        if OBS_LANGUAGE_TOKENS not in batch:
+            raise KeyError(
+                f"DiscretePolicy is language-conditioned (use_language=True) but the batch has no "
+                f"'{OBS_LANGUAGE_TOKENS}': the instruction ('task') must pass through the policy's preprocessor."
+            )
+        return self.language_encoder(batch[OBS_LANGUAGE_TOKENS], batch[OBS_LANGUAGE_ATTENTION_MASK])
+
+    def _encode_observation(
+        self, batch: dict[str, Tensor], text: Tensor | None
+    ) -> tuple[ObservationTokens, Tensor]:
+        """-> (tokens for the VQ-VAE decoder, conditioning vector (B, cond_dim) for the denoiser)."""
+        obs = self.observation_encoder(batch, text)
+        if self.denoiser_observation_encoder is None:
+            return obs, obs.global_cond
+        return obs, self.denoiser_observation_encoder(batch, text).global_cond
+
+    # Training -------------------------------------------------------------------------------------------------
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+        """One training step's loss for the current stage, and its numbers for LeRobot's log."""
+        device = batch[ACTION].device
+        rank = torch.distributed.get_rank() if torch.distributed.is_initialized() else 0
+        with torch.random.fork_rng(devices=[device] if device.type == "cuda" else [], device_type=device.type):
+            torch.manual_seed(int(self.rng_seed) + 1_000_003 * int(self.optim_step) + 7919 * rank)
+            return self._stage_loss(batch)
+
+    def _stage_loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+        self.train(self.training)  # re-apply the stage's module modes
+        stage = self.stage
+        actions, state = batch[ACTION], batch.get(OBS_STATE)
+        text = self._text_embedding(batch)
+        if stage == 1:
+            obs = self.observation_encoder(batch, text)
+            out = self.vqvae(actions, state, obs.tokens)
+            loss, l1 = vq_loss(out.actions_hat, actions, out.quantized, self.config.vq_beta, batch.get("action_is_pad"))
+            quantized = out.quantized
+            logs = {
+                "l1_loss": l1.item(),
+                "codebook_loss": quantized.codebook_loss.item(),
+                "commitment_loss": quantized.commitment_loss.item(),
+            }
+        else:
+            if self.vqvae_steps_done == 0:
+                raise RuntimeError(
+                    "Stage 2 (latent diffusion) needs a trained VQ-VAE, but this policy has taken no stage-1 step. "
+                    "Start it from a stage-1 checkpoint: --policy.path=<run>/checkpoints/last/pretrained_model "
+                    "--policy.training_stage=diffusion."
+                )
+            with torch.no_grad():
+                obs = self.observation_encoder(batch, text) if self.denoiser_observation_encoder is None else None
+                quantized = self.vqvae.quantize_chunk(actions, state)
+            cond = obs.global_cond if obs is not None else self.denoiser_observation_encoder(batch, text).global_cond
+            loss = self.latent_diffusion.loss(quantized.z_q, cond)
+            logs = {"diffusion_loss": loss.item()}
+        perplexity, codes_in_use = VectorQuantizer.usage(quantized.indices, self.config.codebook_size)
+        logs.update({"stage": stage, "codebook_perplexity": perplexity, "codes_in_use": codes_in_use})
+        return loss, logs
+
+    # Inference ------------------------------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        self._action_queue: deque[Tensor] = deque(maxlen=self.config.n_action_steps)
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
+        """Noise -> K DDIM steps -> `z_h` -> snap to nearest codes `z_e` -> decode: (B, chunk_size, action_dim).
+
+        `noise` (B, n_latent, latent_dim) fixes the initial Gaussian sample.
+        """
+        text = self._text_embedding(batch)
+        obs, cond = self._encode_observation(batch, text)
+        z_h = self.latent_diffusion.sample(cond, noise)
+        z_e = self.vqvae.quantizer.snap(z_h)
+        return self.vqvae.decoder(z_e, obs.tokens)
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
+        """Next action (B, action_dim), predicting a new chunk every `n_action_steps` steps."""
+        if not self._action_queue:
+            chunk = self.predict_action_chunk(batch, noise=noise)[:, : self.config.n_action_steps]
+            self._action_queue.extend(chunk.transpose(0, 1))
+        return self._action_queue.popleft()
+
+    # Loading --------------------------------------------------------------------------------------------------
+
+    @classmethod
+    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
+        """LeRobot only logs missing/unexpected keys; a partially loaded policy acts blind, so refuse it."""
+        missing, unexpected = load_model_as_safetensor(
+            model, model_file, strict=False, device=resolve_safetensors_device(map_location)
+        )
+        if missing or unexpected:
+            raise ValueError(
+                f"Checkpoint {model_file} does not match this DiscretePolicy configuration: "
+                f"missing keys {sorted(missing)}; unexpected keys {sorted(unexpected)}."
+            )
+        return model

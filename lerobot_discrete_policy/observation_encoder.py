@@ -1,0 +1,196 @@
+"""Observation encoder: FiLM-conditioned vision backbone per camera, proprioception MLP, language projection.
+
+Paper §Network Architecture: EfficientNet-B3 for RGB, language fused by FiLM layers, proprioception projected by an
+MLP to 512; every observation feature becomes a token the VQ-VAE decoder attends to.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F  # noqa: N812
+import torchvision
+from lerobot.policies.act.modeling_act import ACTSinusoidalPositionEmbedding2d
+from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
+from torch import Tensor, nn
+from torchvision.ops.misc import FrozenBatchNorm2d
+
+from .configuration_discrete import DiscreteConfig
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+class FiLM(nn.Module):
+    """Feature-wise linear modulation `(1 + γ(l)) · x + β(l)` (Perez et al. 2018; RT-1 style).
+
+    γ and β are zero-initialised, so at initialisation the layer is the identity and a pretrained backbone
+    computes exactly its pretrained features.
+    """
+
+    def __init__(self, cond_dim: int, num_channels: int):
+        super().__init__()
+        self.proj = nn.Linear(cond_dim, 2 * num_channels)
+        nn.init.zeros_(self.proj.weight)
+        nn.init.zeros_(self.proj.bias)
+
+    def forward(self, x: Tensor, cond: Tensor) -> Tensor:
+        """x: (B, C, H, W), cond: (B, cond_dim) -> (B, C, H, W)."""
+        gamma, beta = self.proj(cond)[:, :, None, None].chunk(2, dim=1)
+        return (1.0 + gamma) * x + beta
+
+
+def _replace_batchnorm(module: nn.Module, pretrained: bool) -> nn.Module:
+    """BatchNorm is unreliable at robot-learning batch sizes: freeze it for pretrained weights (as ACT does),
+    use GroupNorm from random init (as Diffusion Policy does)."""
+    for name, child in module.named_children():
+        if isinstance(child, nn.BatchNorm2d):
+            c = child.num_features
+            if pretrained:
+                frozen = FrozenBatchNorm2d(c, eps=child.eps)
+                frozen.weight.copy_(child.weight.detach())
+                frozen.bias.copy_(child.bias.detach())
+                frozen.running_mean.copy_(child.running_mean)
+                frozen.running_var.copy_(child.running_var)
+                setattr(module, name, frozen)
+            else:
+                groups = next(g for g in range(max(1, c // 16), 0, -1) if c % g == 0)
+                setattr(module, name, nn.GroupNorm(groups, c))
+        else:
+            _replace_batchnorm(child, pretrained)
+    return module
+
+
+def _out_channels(stage: nn.Module) -> int:
+    return [m for m in stage.modules() if isinstance(m, nn.Conv2d)][-1].out_channels
+
+
+class FiLMVisionBackbone(nn.Module):
+    """A torchvision EfficientNet/ResNet whose stages are each followed by a FiLM layer on the instruction."""
+
+    def __init__(self, name: str, weights: str | None, cond_dim: int | None):
+        super().__init__()
+        model = torchvision.models.get_model(name, weights=weights)
+        _replace_batchnorm(model, pretrained=weights is not None)
+        if name.startswith("efficientnet"):
+            self.stem = model.features[0]
+            stages = list(model.features[1:-1])
+            self.head = model.features[-1]
+        else:
+            self.stem = nn.Sequential(model.conv1, model.bn1, model.relu, model.maxpool)
+            stages = [model.layer1, model.layer2, model.layer3, model.layer4]
+            self.head = nn.Identity()
+        self.stages = nn.ModuleList(stages)
+        self.films = (
+            nn.ModuleList(FiLM(cond_dim, _out_channels(s)) for s in stages) if cond_dim is not None else None
+        )
+        self.out_channels = _out_channels(model.features[-1]) if name.startswith("efficientnet") else _out_channels(
+            stages[-1]
+        )
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+
+    def forward(self, images: Tensor, cond: Tensor | None) -> Tensor:
+        """images: (N, 3, H, W) in [0, 1]; cond: (N, cond_dim) or None -> (N, out_channels, h, w)."""
+        x = self.stem((images - self.mean) / self.std)
+        for i, stage in enumerate(self.stages):
+            x = stage(x)
+            if self.films is not None:
+                x = self.films[i](x, cond)
+        return self.head(x)
+
+
+@dataclass
+class ObservationTokens:
+    """What the observation encoder gives the rest of the model.
+
+    tokens: (B, n_obs_tokens, hidden_dim) — language, proprioception, environment state and image tokens, with
+        their positional/type embeddings added; the memory the VQ-VAE decoder attends to.
+    global_cond: (B, n_groups * hidden_dim) — one pooled vector per group (language, state, env state, each
+        camera), concatenated; the conditioning of the latent diffusion model.
+    """
+
+    tokens: Tensor
+    global_cond: Tensor
+
+
+class ObservationEncoder(nn.Module):
+    """Encodes cameras, proprioception, environment state and the instruction embedding into tokens."""
+
+    def __init__(self, config: DiscreteConfig, text_embed_dim: int | None):
+        super().__init__()
+        self.config = config
+        d = config.hidden_dim
+        self.camera_keys = sorted(config.image_features)
+        self.language_proj = nn.Linear(text_embed_dim, d) if text_embed_dim is not None else None
+        film_dim = d if (config.use_film and self.language_proj is not None) else None
+
+        n_backbones = 1 if config.share_camera_backbone else len(self.camera_keys)
+        self.backbones = nn.ModuleList(
+            FiLMVisionBackbone(config.vision_backbone, config.pretrained_backbone_weights, film_dim)
+            for _ in range(n_backbones if self.camera_keys else 0)
+        )
+        if self.camera_keys:
+            self.image_proj = nn.Conv2d(self.backbones[0].out_channels, d, kernel_size=1)
+            self.image_pos = ACTSinusoidalPositionEmbedding2d(d // 2)
+            self.camera_embed = nn.Parameter(torch.zeros(len(self.camera_keys), d))
+
+        state_ft, env_ft = config.robot_state_feature, config.env_state_feature
+        self.state_mlp = self._mlp(state_ft.shape[0], d) if state_ft is not None else None
+        self.env_state_mlp = self._mlp(env_ft.shape[0], d) if env_ft is not None else None
+        n_vector_tokens = sum(m is not None for m in (self.language_proj, self.state_mlp, self.env_state_mlp))
+        self.vector_type_embed = nn.Parameter(torch.zeros(max(n_vector_tokens, 1), d))
+        nn.init.normal_(self.vector_type_embed, std=0.02)
+        self.n_groups = n_vector_tokens + len(self.camera_keys)
+
+    @staticmethod
+    def _mlp(in_dim: int, out_dim: int) -> nn.Sequential:
+        return nn.Sequential(nn.Linear(in_dim, out_dim), nn.GELU(), nn.Linear(out_dim, out_dim))
+
+    def _prepare_images(self, batch: dict[str, Tensor]) -> Tensor:
+        """Stacks the cameras into (n_cams, B, 3, H, W), resized to `resize_images_to` when set."""
+        images = []
+        for key in self.camera_keys:
+            if key not in batch:
+                raise KeyError(f"Camera '{key}' the policy was trained with is missing from the batch.")
+            img = batch[key]
+            if self.config.resize_images_to is not None and tuple(img.shape[-2:]) != tuple(
+                self.config.resize_images_to
+            ):
+                img = F.interpolate(img, size=tuple(self.config.resize_images_to), mode="bilinear", antialias=True)
+            images.append(img)
+        return torch.stack(images)
+
+    def forward(self, batch: dict[str, Tensor], text_embedding: Tensor | None) -> ObservationTokens:
+        """batch: normalized observations; text_embedding: (B, text_embed_dim) or None."""
+        vector_tokens = []
+        if self.language_proj is not None:
+            if text_embedding is None:
+                raise ValueError("This policy is language-conditioned but got no instruction embedding.")
+            vector_tokens.append(self.language_proj(text_embedding))
+        if self.state_mlp is not None:
+            vector_tokens.append(self.state_mlp(batch[OBS_STATE]))
+        if self.env_state_mlp is not None:
+            vector_tokens.append(self.env_state_mlp(batch[OBS_ENV_STATE]))
+        lang = vector_tokens[0] if self.language_proj is not None else None
+        pooled = list(vector_tokens)
+        tokens = [t + self.vector_type_embed[i] for i, t in enumerate(vector_tokens)]
+        tokens = [t.unsqueeze(1) for t in tokens]
+
+        if self.camera_keys:
+            images = self._prepare_images(batch)  # (n_cams, B, 3, H, W)
+            n_cams, b = images.shape[:2]
+            if len(self.backbones) == 1:
+                cond = lang.repeat(n_cams, 1) if lang is not None else None
+                feats = self.backbones[0](images.flatten(0, 1), cond)
+                feats = feats.unflatten(0, (n_cams, b))
+            else:
+                feats = torch.stack([bb(images[i], lang) for i, bb in enumerate(self.backbones)])
+            for i in range(n_cams):
+                f = self.image_proj(feats[i])  # (B, d, h, w)
+                pooled.append(f.mean(dim=(2, 3)))
+                f = f + self.image_pos(f) + self.camera_embed[i][None, :, None, None]
+                tokens.append(f.flatten(2).transpose(1, 2))
+        return ObservationTokens(tokens=torch.cat(tokens, dim=1), global_cond=torch.cat(pooled, dim=-1))
+

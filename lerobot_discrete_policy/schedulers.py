@@ -1,0 +1,83 @@
+"""Stage-aware learning-rate schedule for Discrete Policy's two training stages.
+
+`lerobot-train` builds one optimizer and one scheduler before step 0, so both stages' parameters live in it from
+the start. Each param group carries a `"stage"` key (1: VQ-VAE and observation encoders, 2: latent diffusion
+model); this schedule gives a group its learning rate only while its stage trains.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from lerobot.optim.schedulers import LRSchedulerConfig
+from torch.optim import Optimizer
+from torch.optim.lr_scheduler import LambdaLR
+
+
+def stage_of_step(step: int, training_stage: str, vqvae_steps: int) -> int:
+    """The training stage (1 or 2) that optimizer step `step` (0-based) belongs to."""
+    if training_stage == "vqvae":
+        return 1
+    if training_stage == "diffusion":
+        return 2
+    return 1 if step < vqvae_steps else 2
+
+
+@dataclass
+class _StageLambda:
+    """LR multiplier of one param group; a plain object so LambdaLR can save and restore it."""
+
+    group_stage: int
+    training_stage: str
+    vqvae_steps: int
+    num_warmup_steps: int
+    num_training_steps: int
+
+    def __call__(self, step: int) -> float:
+        if stage_of_step(step, self.training_stage, self.vqvae_steps) != self.group_stage:
+            return 0.0
+        stage_start = self.vqvae_steps if (self.group_stage == 2 and self.training_stage == "both") else 0
+        local = step - stage_start
+        if local < self.num_warmup_steps:
+            return float(local + 1) / float(self.num_warmup_steps + 1)
+        if self.group_stage == 1:
+            return 1.0
+        stage_len = max(1, self.num_training_steps - stage_start - self.num_warmup_steps)
+        progress = min(1.0, float(local - self.num_warmup_steps) / stage_len)
+        return 0.5 * (1.0 + math.cos(math.pi * progress))
+
+
+@LRSchedulerConfig.register_subclass("discrete_two_stage")
+@dataclass
+class DiscreteTwoStageSchedulerConfig(LRSchedulerConfig):
+    """Warm-up then constant LR for stage 1, warm-up then cosine decay for stage 2; 0 outside a group's stage.
+
+    Attributes:
+        num_warmup_steps: Linear warm-up steps at the start of each stage.
+        training_stage: `both`, `vqvae` or `diffusion` (see `DiscreteConfig.training_stage`).
+        vqvae_steps: Stage-1 steps when `training_stage=both`.
+    """
+
+    num_warmup_steps: int = 500
+    training_stage: str = "both"
+    vqvae_steps: int = 20_000
+
+    def build(self, optimizer: Optimizer, num_training_steps: int) -> LambdaLR:
+        lambdas = []
+        for i, group in enumerate(optimizer.param_groups):
+            if group.get("stage") not in (1, 2):
+                raise ValueError(
+                    f"param group {i} has no 'stage' key (1 or 2); the discrete_two_stage scheduler needs the "
+                    "param groups of DiscretePolicy.get_optim_params()."
+                )
+            lambdas.append(
+                _StageLambda(
+                    group["stage"],
+                    self.training_stage,
+                    self.vqvae_steps,
+                    self.num_warmup_steps,
+                    num_training_steps,
+                )
+            )
+        return LambdaLR(optimizer, lambdas, -1)

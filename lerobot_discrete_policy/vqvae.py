@@ -1,0 +1,205 @@
+"""The action VQ-VAE of Discrete Policy (paper §Vector Quantized Autoencoder for Multimodal Action).
+
+Encoder `E(a_{t:t+h}, m)` -> `z` (n_latent embeddings of dim f), bottleneck `S` (nearest code per embedding), and
+decoder `D(z_e, l, o)` that reconstructs the chunk while attending to observation and language tokens.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F  # noqa: N812
+from torch import Tensor, nn
+
+
+def _transformer_layer_kwargs(d_model: int, n_heads: int, dim_feedforward: int, dropout: float) -> dict:
+    return {
+        "d_model": d_model,
+        "nhead": n_heads,
+        "dim_feedforward": dim_feedforward,
+        "dropout": dropout,
+        "activation": "gelu",
+        "batch_first": True,
+        "norm_first": True,
+    }
+
+
+@dataclass
+class QuantizerOutput:
+    """z_q: (B, n_latent, f) quantized embeddings with straight-through gradient to `z`;
+    indices: (B, n_latent) chosen codes; codebook_loss: ‖sg(z) − z_e‖²; commitment_loss: ‖z − sg(z_e)‖²."""
+
+    z_q: Tensor
+    indices: Tensor
+    codebook_loss: Tensor
+    commitment_loss: Tensor
+
+
+class VectorQuantizer(nn.Module):
+    """Bottleneck `S`: replaces each latent embedding by its nearest codebook entry `e_j`, j = argmin ‖z − e_i‖₂."""
+
+    def __init__(self, codebook_size: int, latent_dim: int):
+        super().__init__()
+        self.codebook = nn.Embedding(codebook_size, latent_dim)
+        nn.init.normal_(self.codebook.weight)
+
+    def nearest_code(self, z: Tensor) -> Tensor:
+        """z: (..., f) -> (...) index of the nearest code (squared Euclidean distance)."""
+        flat = z.reshape(-1, z.shape[-1])
+        codes = self.codebook.weight
+        dist = flat.pow(2).sum(-1, keepdim=True) - 2 * flat @ codes.t() + codes.pow(2).sum(-1)[None]
+        return dist.argmin(-1).view(z.shape[:-1])
+
+    def snap(self, z: Tensor) -> Tensor:
+        """`S(z)` without gradient bookkeeping, used at inference on the denoised `z_h`: (B, N, f) -> (B, N, f)."""
+        return self.codebook(self.nearest_code(z))
+
+    def forward(self, z: Tensor) -> QuantizerOutput:
+        indices = self.nearest_code(z)
+        z_e = self.codebook(indices)
+        codebook_loss = F.mse_loss(z_e, z.detach())
+        commitment_loss = F.mse_loss(z, z_e.detach())
+        z_q = z + (z_e - z).detach()  # straight-through estimator
+        return QuantizerOutput(z_q, indices, codebook_loss, commitment_loss)
+
+    @staticmethod
+    def usage(indices: Tensor, codebook_size: int) -> tuple[float, int]:
+        """Perplexity of the code distribution in `indices` and the number of distinct codes used."""
+        counts = torch.bincount(indices.flatten(), minlength=codebook_size).float()
+        probs = counts / counts.sum()
+        entropy = -(probs[probs > 0] * probs[probs > 0].log()).sum()
+        return float(entropy.exp()), int((counts > 0).sum())
+
+
+class ActionEncoder(nn.Module):
+    """`E(a_{t:t+h}, m)`: transformer encoder over [n_latent learned queries, proprioception, action steps]; the
+    outputs at the query positions, projected to `latent_dim`, are `z`. It never sees images or language."""
+
+    def __init__(
+        self,
+        action_dim: int,
+        state_dim: int | None,
+        chunk_size: int,
+        n_latent: int,
+        latent_dim: int,
+        hidden_dim: int,
+        n_layers: int,
+        n_heads: int,
+        dim_feedforward: int,
+        dropout: float,
+    ):
+        super().__init__()
+        self.n_latent = n_latent
+        self.action_proj = nn.Linear(action_dim, hidden_dim)
+        self.state_proj = nn.Linear(state_dim, hidden_dim) if state_dim is not None else None
+        n_tokens = n_latent + chunk_size + (1 if state_dim is not None else 0)
+        self.latent_queries = nn.Parameter(torch.randn(n_latent, hidden_dim) * 0.02)
+        self.pos_embed = nn.Parameter(torch.randn(n_tokens, hidden_dim) * 0.02)
+        layer = nn.TransformerEncoderLayer(**_transformer_layer_kwargs(hidden_dim, n_heads, dim_feedforward, dropout))
+        self.transformer = nn.TransformerEncoder(layer, n_layers, enable_nested_tensor=False)
+        self.norm = nn.LayerNorm(hidden_dim)
+        self.to_latent = nn.Linear(hidden_dim, latent_dim)
+
+    def forward(self, actions: Tensor, state: Tensor | None) -> Tensor:
+        """actions: (B, h, action_dim), state: (B, state_dim) or None -> z: (B, n_latent, latent_dim)."""
+        b = actions.shape[0]
+        parts = [self.latent_queries.expand(b, -1, -1)]
+        if self.state_proj is not None:
+            parts.append(self.state_proj(state).unsqueeze(1))
+        parts.append(self.action_proj(actions))
+        x = torch.cat(parts, dim=1) + self.pos_embed
+        x = self.norm(self.transformer(x))
+        return self.to_latent(x[:, : self.n_latent])
+
+
+class ActionDecoder(nn.Module):
+    """`D(z_e, l, o)`: a transformer decoder whose `h` learned action queries attend to the quantized latent
+    tokens together with the observation and language tokens, and regress the action chunk."""
+
+    def __init__(
+        self,
+        action_dim: int,
+        chunk_size: int,
+        n_latent: int,
+        latent_dim: int,
+        hidden_dim: int,
+        n_layers: int,
+        n_heads: int,
+        dim_feedforward: int,
+        dropout: float,
+    ):
+        super().__init__()
+        self.latent_proj = nn.Linear(latent_dim, hidden_dim)
+        self.latent_pos = nn.Parameter(torch.randn(n_latent, hidden_dim) * 0.02)
+        self.action_queries = nn.Parameter(torch.randn(chunk_size, hidden_dim) * 0.02)
+        layer = nn.TransformerDecoderLayer(**_transformer_layer_kwargs(hidden_dim, n_heads, dim_feedforward, dropout))
+        self.transformer = nn.TransformerDecoder(layer, n_layers)
+        self.norm = nn.LayerNorm(hidden_dim)
+        self.action_head = nn.Linear(hidden_dim, action_dim)
+
+    def forward(self, z_e: Tensor, obs_tokens: Tensor) -> Tensor:
+        """z_e: (B, n_latent, latent_dim), obs_tokens: (B, n_obs_tokens, hidden_dim) -> (B, h, action_dim)."""
+        memory = torch.cat([self.latent_proj(z_e) + self.latent_pos, obs_tokens], dim=1)
+        queries = self.action_queries.expand(z_e.shape[0], -1, -1)
+        return self.action_head(self.norm(self.transformer(queries, memory)))
+
+
+@dataclass
+class VQVAEOutput:
+    """actions_hat: (B, h, action_dim); quantized: the bottleneck's output for the chunk's latents."""
+
+    actions_hat: Tensor
+    quantized: QuantizerOutput
+
+
+class ActionVQVAE(nn.Module):
+    """Encoder, bottleneck and decoder of stage 1."""
+
+    def __init__(
+        self,
+        action_dim: int,
+        state_dim: int | None,
+        chunk_size: int,
+        n_latent: int,
+        latent_dim: int,
+        codebook_size: int,
+        hidden_dim: int,
+        n_encoder_layers: int,
+        n_decoder_layers: int,
+        n_heads: int,
+        dim_feedforward: int,
+        dropout: float,
+    ):
+        super().__init__()
+        common = {"hidden_dim": hidden_dim, "n_heads": n_heads, "dim_feedforward": dim_feedforward, "dropout": dropout}
+        self.codebook_size = codebook_size
+        self.encoder = ActionEncoder(
+            action_dim, state_dim, chunk_size, n_latent, latent_dim, n_layers=n_encoder_layers, **common
+        )
+        self.quantizer = VectorQuantizer(codebook_size, latent_dim)
+        self.decoder = ActionDecoder(action_dim, chunk_size, n_latent, latent_dim, n_layers=n_decoder_layers, **common)
+
+    def quantize_chunk(self, actions: Tensor, state: Tensor | None) -> QuantizerOutput:
+        """`S(E(a, m))`: (B, h, action_dim) -> quantized latents (B, n_latent, latent_dim)."""
+        return self.quantizer(self.encoder(actions, state))
+
+    def forward(self, actions: Tensor, state: Tensor | None, obs_tokens: Tensor) -> VQVAEOutput:
+        quantized = self.quantize_chunk(actions, state)
+        return VQVAEOutput(self.decoder(quantized.z_q, obs_tokens), quantized)
+
+
+def vq_loss(
+    actions_hat: Tensor, actions: Tensor, quantized: QuantizerOutput, beta: float, action_is_pad: Tensor | None
+) -> tuple[Tensor, Tensor]:
+    """The paper's `L_vq = ‖â − a‖₁ + β‖sg(z) − z_e‖² + β‖z − sg(z_e)‖²`, L1 averaged over non-padded steps.
+
+    Returns (total loss, reconstruction L1).
+    """
+    l1 = (actions_hat - actions).abs()
+    if action_is_pad is not None:
+        valid = (~action_is_pad).unsqueeze(-1).to(l1.dtype)
+        l1 = (l1 * valid).sum() / (valid.sum() * l1.shape[-1]).clamp(min=1.0)
+    else:
+        l1 = l1.mean()
+    return l1 + beta * quantized.codebook_loss + beta * quantized.commitment_loss, l1

@@ -1,0 +1,3 @@
+"""LeRobot discovers plugins by distribution name (`lerobot_policy_*`) and imports that module: this is it."""
+
+import lerobot_discrete_policy  # noqa: F401
