@@ -22,6 +22,13 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
+def _require(batch: dict[str, Tensor], key: str) -> Tensor:
+    if key not in batch:
+        given = sorted(k for k in batch if k.startswith("observation."))
+        raise KeyError(f"Input '{key}' the policy was configured with is missing from the batch; it has {given}.")
+    return batch[key]
+
+
 class FiLM(nn.Module):
     """Feature-wise linear modulation `(1 + γ(l)) · x + β(l)` (Perez et al. 2018; RT-1 style).
 
@@ -152,9 +159,7 @@ class ObservationEncoder(nn.Module):
         """Stacks the cameras into (n_cams, B, 3, H, W), resized to `resize_images_to` when set."""
         images = []
         for key in self.camera_keys:
-            if key not in batch:
-                raise KeyError(f"Camera '{key}' the policy was trained with is missing from the batch.")
-            img = batch[key]
+            img = _require(batch, key)
             if self.config.resize_images_to is not None and tuple(img.shape[-2:]) != tuple(
                 self.config.resize_images_to
             ):
@@ -170,9 +175,9 @@ class ObservationEncoder(nn.Module):
                 raise ValueError("This policy is language-conditioned but got no instruction embedding.")
             vector_tokens.append(self.language_proj(text_embedding))
         if self.state_mlp is not None:
-            vector_tokens.append(self.state_mlp(batch[OBS_STATE]))
+            vector_tokens.append(self.state_mlp(_require(batch, OBS_STATE)))
         if self.env_state_mlp is not None:
-            vector_tokens.append(self.env_state_mlp(batch[OBS_ENV_STATE]))
+            vector_tokens.append(self.env_state_mlp(_require(batch, OBS_ENV_STATE)))
         lang = vector_tokens[0] if self.language_proj is not None else None
         pooled = list(vector_tokens)
         tokens = [t + self.vector_type_embed[i] for i, t in enumerate(vector_tokens)]
