@@ -1,0 +1,120 @@
+"""End-to-end: the real `lerobot-train` and `lerobot-eval` CLIs on tiny local data, offline."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from safetensors.torch import load_file
+
+from conftest import build_synthetic_dataset, tiny_cli_flags
+
+FAKE_HUB = Path(__file__).parent / "fake_hub"
+CAMERAS = ["observation.images.left", "observation.images.right"]
+
+
+def run(cmd: list[str], env_extra: dict | None = None, timeout: int = 900) -> str:
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl", **(env_extra or {})}
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{out[-6000:]}"
+    return out
+
+
+def step_losses(log: str) -> dict[int, str]:
+    return {int(s): loss for s, loss in re.findall(r"step:(\d+) .*? loss:([0-9.]+)", log)}
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    return build_synthetic_dataset(tmp_path_factory.mktemp("data") / "ds", CAMERAS, n_episodes=4)
+
+
+def train(out: Path, dataset: Path, text_encoder: str, steps: int, vqvae_steps: int, extra=()) -> str:
+    return run(
+        ["lerobot-train", *tiny_cli_flags(text_encoder, vqvae_steps),
+         "--dataset.repo_id=local/synthetic", f"--dataset.root={dataset}", f"--steps={steps}", "--batch_size=4",
+         "--save_freq=2", "--log_freq=1", f"--output_dir={out}", "--num_workers=0", "--wandb.enable=false",
+         "--seed=3", *extra]
+    )
+
+
+def test_train_both_stages_then_resume_matches_uninterrupted_run(tmp_path, dataset, text_encoder_path):
+    ref_log = train(tmp_path / "ref", dataset, text_encoder_path, steps=6, vqvae_steps=3)
+    ref = step_losses(ref_log)
+    assert sorted(ref) == [1, 2, 3, 4, 5, 6]
+    assert re.search(r"step:3 .*stage:1\.000", ref_log) and re.search(r"step:4 .*stage:2\.000", ref_log)
+    for key in ("l1_loss", "codebook_loss", "commitment_loss", "codebook_perplexity", "codes_in_use",
+                "diffusion_loss"):
+        assert f"{key}:" in ref_log
+    final_ref = load_file(tmp_path / "ref/checkpoints/000006/pretrained_model/model.safetensors")
+
+    # A run killed after the step-2 checkpoint (stage 1) and one killed after step 4 (stage 2) resume exactly.
+    for killed_after in ("000002", "000004"):
+        run_dir = tmp_path / f"killed_{killed_after}"
+        shutil.copytree(tmp_path / "ref", run_dir, symlinks=True)
+        for ckpt in (run_dir / "checkpoints").iterdir():
+            if ckpt.name not in ("last", killed_after):
+                shutil.rmtree(ckpt)
+        (run_dir / "checkpoints/last").unlink()
+        (run_dir / "checkpoints/last").symlink_to(killed_after)
+        cfg_path = run_dir / "checkpoints/last/pretrained_model/train_config.json"
+        cfg = json.loads(cfg_path.read_text())
+        cfg["output_dir"] = str(run_dir)
+        cfg_path.write_text(json.dumps(cfg))
+        log = run(["lerobot-train", "--resume=true", f"--config_path={cfg_path}"])
+        resumed = step_losses(log)
+        start = int(killed_after) + 1
+        assert sorted(resumed) == list(range(start, 7))
+        assert {s: ref[s] for s in resumed} == resumed
+        final = load_file(run_dir / "checkpoints/000006/pretrained_model/model.safetensors")
+        assert all((final[k] == final_ref[k]).all() for k in final_ref)
+
+
+def test_stages_as_two_runs(tmp_path, dataset, text_encoder_path):
+    train(tmp_path / "s1", dataset, text_encoder_path, steps=2, vqvae_steps=2, extra=["--policy.training_stage=vqvae"])
+    s1 = tmp_path / "s1/checkpoints/last/pretrained_model"
+    log = run(
+        ["lerobot-train", f"--policy.path={s1}", "--policy.training_stage=diffusion", "--policy.push_to_hub=false",
+         "--dataset.repo_id=local/synthetic", f"--dataset.root={dataset}", "--steps=2", "--batch_size=4",
+         "--log_freq=1", f"--output_dir={tmp_path / 's2'}", "--num_workers=0", "--wandb.enable=false"]
+    )
+    assert re.search(r"step:1 .*diffusion_loss", log) and "l1_loss" not in log
+    w1 = load_file(s1 / "model.safetensors")
+    w2 = load_file(tmp_path / "s2/checkpoints/last/pretrained_model/model.safetensors")
+    vq_keys = [k for k in w1 if k.startswith(("vqvae.", "observation_encoder."))]
+    assert vq_keys and all((w1[k] == w2[k]).all() for k in vq_keys)
+    assert any(not (w1[k] == w2[k]).all() for k in w1 if k.startswith("latent_diffusion.denoiser."))
+
+
+def test_hub_push_then_lerobot_eval_on_metaworld(tmp_path, text_encoder_path):
+    """Train on MetaWorld expert data, push through LeRobot's real Hub code path into a local HF cache, then
+    `lerobot-eval --policy.path=<user>/<repo>` offline for one MetaWorld episode."""
+    from lerobot_discrete_policy.metaworld_demos import generate
+
+    data = tmp_path / "mw"
+    rates = generate(["reach-v3", "button-press-topdown-v3"], 2, data, image_size=32, environment_state=False)
+    assert set(rates) == {"reach-v3", "button-press-topdown-v3"}
+    hub = tmp_path / "hub"
+    hub_env = {"FAKE_HUB_CACHE": str(hub), "PYTHONPATH": f"{FAKE_HUB}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    flags = [f for f in tiny_cli_flags(text_encoder_path, 2) if not f.startswith("--policy.push_to_hub")]
+    run(["lerobot-train", *flags, "--policy.push_to_hub=true", "--policy.repo_id=tester/discrete-tiny",
+         "--dataset.repo_id=local/metaworld", f"--dataset.root={data}", "--steps=3", "--batch_size=4",
+         f"--output_dir={tmp_path / 'train'}", "--num_workers=0", "--wandb.enable=false"], env_extra=hub_env)
+    snapshot = next((hub / "models--tester--discrete-tiny/snapshots").iterdir())
+    uploaded = sorted(p.name for p in snapshot.iterdir())
+    for name in ("config.json", "model.safetensors", "train_config.json", "policy_preprocessor.json",
+                 "policy_postprocessor.json", "README.md"):
+        assert name in uploaded
+    shutil.rmtree(tmp_path / "train")  # the eval must not find the local run
+
+    out = tmp_path / "eval"
+    run(["lerobot-eval", "--policy.path=tester/discrete-tiny", "--env.type=metaworld", "--env.task=reach-v3",
+         "--eval.n_episodes=1", "--eval.batch_size=1", f"--output_dir={out}"], env_extra={"HF_HUB_CACHE": str(hub)})
+    info = json.loads((out / "eval_info.json").read_text())
+    assert info["overall"]["n_episodes"] == 1 and "pc_success" in info["overall"]

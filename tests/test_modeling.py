@@ -1,0 +1,128 @@
+import pytest
+import torch
+from safetensors.torch import load_file, save_file
+
+from lerobot_discrete_policy import DiscretePolicy
+from lerobot_discrete_policy.schedulers import DiscreteTwoStageSchedulerConfig
+
+from conftest import make_batch, make_tiny_config
+
+
+@pytest.mark.parametrize("n_cameras, dim", [(1, 4), (2, 7), (4, 14)])
+def test_outputs_have_the_right_shapes(text_encoder_path, n_cameras, dim):
+    cams = ["observation.image"] if n_cameras == 1 else [f"observation.images.cam{i}" for i in range(n_cameras)]
+    cfg = make_tiny_config(text_encoder_path, cams, state_dim=dim, action_dim=dim)
+    policy = DiscretePolicy(cfg)
+    batch = make_batch(cfg, text_encoder_path, batch_size=3)
+    loss, logs = policy.forward(batch)
+    assert loss.ndim == 0 and logs["stage"] == 1
+    policy.eval()
+    assert policy.predict_action_chunk(batch).shape == (3, cfg.chunk_size, dim)
+    assert policy.select_action(batch).shape == (3, dim)
+
+
+def test_action_queue_refills_every_n_action_steps_and_reset_clears_it(text_encoder_path, monkeypatch):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], chunk_size=4, n_action_steps=3)
+    policy = DiscretePolicy(cfg).eval()
+    batch = make_batch(cfg, text_encoder_path, batch_size=2)
+    calls = []
+    chunk = torch.arange(2 * 4 * 4, dtype=torch.float32).view(2, 4, 4)
+    monkeypatch.setattr(policy, "predict_action_chunk", lambda b, noise=None: calls.append(1) or chunk)
+    actions = [policy.select_action(batch) for _ in range(4)]
+    assert len(calls) == 2
+    assert torch.equal(actions[1], chunk[:, 1]) and torch.equal(actions[3], chunk[:, 0])
+    policy.reset()
+    policy.select_action(batch)
+    assert len(calls) == 3
+
+
+def _train_steps(policy, batch, n):
+    opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-2)
+    sched = DiscreteTwoStageSchedulerConfig(0, policy.config.training_stage, policy.config.vqvae_steps).build(opt, n)
+    logs = []
+    for _ in range(n):
+        policy.train()
+        loss, log = policy.forward(batch)
+        loss.backward()
+        opt.step()
+        opt.zero_grad()
+        sched.step()
+        policy.update()
+        logs.append(log)
+    return logs
+
+
+def test_stage_switch_freezes_the_vqvae(text_encoder_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], vqvae_steps=2)
+    policy = DiscretePolicy(cfg)
+    batch = make_batch(cfg, text_encoder_path)
+    diff0 = {k: v.clone() for k, v in policy.latent_diffusion.state_dict().items()}
+    logs = _train_steps(policy, batch, 2)
+    assert [log["stage"] for log in logs] == [1, 1] and "l1_loss" in logs[0]
+    assert all(torch.equal(v, policy.latent_diffusion.state_dict()[k]) for k, v in diff0.items())
+    frozen = {k: v.clone() for k, v in policy.vqvae.state_dict().items()}
+    frozen_obs = {k: v.clone() for k, v in policy.observation_encoder.state_dict().items()}
+    logs = _train_steps(policy, batch, 3)
+    assert [log["stage"] for log in logs] == [2, 2, 2] and "diffusion_loss" in logs[0]
+    assert all(torch.equal(v, policy.vqvae.state_dict()[k]) for k, v in frozen.items())
+    assert all(torch.equal(v, policy.observation_encoder.state_dict()[k]) for k, v in frozen_obs.items())
+    policy.train()
+    assert policy.training and not policy.vqvae.training and not policy.observation_encoder.training
+    assert policy.latent_diffusion.training
+    assert int(policy.optim_step) == 5 and int(policy.vqvae_steps_done) == 2
+
+
+def test_separate_denoiser_encoder_trains_in_stage_2(text_encoder_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], vqvae_steps=1, separate_denoiser_encoder=True)
+    policy = DiscretePolicy(cfg)
+    batch = make_batch(cfg, text_encoder_path)
+    _train_steps(policy, batch, 1)
+    before = {k: v.clone() for k, v in policy.denoiser_observation_encoder.state_dict().items()}
+    _train_steps(policy, batch, 2)
+    after = policy.denoiser_observation_encoder.state_dict()
+    assert any(not torch.equal(v, after[k]) for k, v in before.items())
+
+
+def test_save_load_gives_identical_actions(text_encoder_path, tmp_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.images.a", "observation.images.b"], vqvae_steps=1)
+    policy = DiscretePolicy(cfg)
+    batch = make_batch(cfg, text_encoder_path)
+    _train_steps(policy, batch, 3)
+    policy.save_pretrained(tmp_path)
+    loaded = DiscretePolicy.from_pretrained(tmp_path)
+    policy.eval()
+    torch.manual_seed(7)
+    a = policy.predict_action_chunk(batch)
+    torch.manual_seed(7)
+    b = loaded.predict_action_chunk(batch)
+    assert torch.equal(a, b)
+    assert int(loaded.optim_step) == 3 and bool(loaded.latent_diffusion.latent_stats_ready)
+    assert not any("text_model" in k for k in load_file(tmp_path / "model.safetensors"))
+
+
+def test_checkpoint_with_missing_or_unexpected_keys_is_refused(text_encoder_path, tmp_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"])
+    DiscretePolicy(cfg).save_pretrained(tmp_path)
+    weights = load_file(tmp_path / "model.safetensors")
+    weights.pop("vqvae.quantizer.codebook.weight")
+    weights["extra.weight"] = torch.zeros(1)
+    save_file(weights, tmp_path / "model.safetensors")
+    with pytest.raises(ValueError, match=r"missing keys \['vqvae.quantizer.codebook.weight'\].*extra.weight"):
+        DiscretePolicy.from_pretrained(tmp_path)
+
+
+def test_language_enabled_but_no_instruction_tokens(text_encoder_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"])
+    batch = make_batch(cfg, text_encoder_path)
+    del batch["observation.language.tokens"]
+    with pytest.raises(KeyError, match="use_language=True"):
+        DiscretePolicy(cfg).forward(batch)
+
+
+def test_language_can_be_disabled(text_encoder_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], use_language=False)
+    policy = DiscretePolicy(cfg)
+    assert policy.language_encoder is None
+    batch = make_batch(cfg, text_encoder_path)
+    del batch["observation.language.tokens"]
+    policy.forward(batch)

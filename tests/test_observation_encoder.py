@@ -1,0 +1,52 @@
+import pytest
+import torch
+
+from lerobot_discrete_policy.observation_encoder import FiLM, FiLMVisionBackbone, ObservationEncoder
+
+from conftest import make_tiny_config
+
+
+def test_film_is_identity_at_init():
+    film = FiLM(cond_dim=5, num_channels=3)
+    x = torch.randn(2, 3, 4, 4)
+    assert torch.equal(film(x, torch.randn(2, 5)), x)
+
+
+@pytest.mark.parametrize("name", ["resnet18", "efficientnet_b0"])
+def test_film_backbone_at_init_computes_the_plain_backbone(name):
+    torch.manual_seed(0)
+    with_film = FiLMVisionBackbone(name, None, cond_dim=6).eval()
+    without = FiLMVisionBackbone(name, None, cond_dim=None).eval()
+    without.load_state_dict({k: v for k, v in with_film.state_dict().items() if not k.startswith("films.")})
+    images = torch.rand(2, 3, 64, 64)
+    assert torch.allclose(with_film(images, torch.randn(2, 6)), without(images, None))
+
+
+def test_film_makes_features_depend_on_language_once_trained():
+    bb = FiLMVisionBackbone("resnet18", None, cond_dim=4).eval()
+    for film in bb.films:
+        torch.nn.init.normal_(film.proj.weight)
+    images = torch.rand(1, 3, 64, 64).repeat(2, 1, 1, 1)
+    out = bb(images, torch.randn(2, 4))
+    assert not torch.allclose(out[0], out[1])
+
+
+@pytest.mark.parametrize("n_cameras", [1, 2, 4])
+def test_tokens_and_condition_shapes(text_encoder_path, n_cameras):
+    cams = [f"observation.images.cam{i}" for i in range(n_cameras)]
+    cfg = make_tiny_config(text_encoder_path, cams, state_dim=7)
+    enc = ObservationEncoder(cfg, text_embed_dim=10)
+    batch = {k: torch.rand(2, 3, 48, 48) for k in cams}  # resized to resize_images_to=[32, 32]
+    batch["observation.state"] = torch.randn(2, 7)
+    out = enc(batch, torch.randn(2, 10))
+    per_camera = 1  # 32x32 input / stride 32
+    assert out.tokens.shape == (2, 2 + n_cameras * per_camera, cfg.hidden_dim)  # language + state + images
+    assert out.global_cond.shape == (2, (2 + n_cameras) * cfg.hidden_dim) == (2, enc.n_groups * cfg.hidden_dim)
+
+
+def test_missing_camera_is_named(text_encoder_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.images.left", "observation.images.right"])
+    enc = ObservationEncoder(cfg, text_embed_dim=10)
+    batch = {"observation.images.left": torch.rand(1, 3, 32, 32), "observation.state": torch.randn(1, 4)}
+    with pytest.raises(KeyError, match="observation.images.right"):
+        enc(batch, torch.randn(1, 10))

@@ -1,0 +1,63 @@
+import torch
+
+from lerobot_discrete_policy.vqvae import ActionVQVAE, QuantizerOutput, VectorQuantizer, vq_loss
+
+
+def test_quantizer_picks_nearest_code_and_passes_straight_through_gradient():
+    q = VectorQuantizer(codebook_size=3, latent_dim=2)
+    with torch.no_grad():
+        q.codebook.weight.copy_(torch.tensor([[0.0, 0.0], [1.0, 1.0], [-2.0, 0.0]]))
+    z = torch.tensor([[[0.9, 1.2], [-1.4, 0.1], [0.1, -0.2]]], requires_grad=True)
+    out = q(z)
+    assert out.indices.tolist() == [[1, 2, 0]]
+    assert torch.equal(out.z_q.detach(), q.codebook.weight[[1, 2, 0]][None])
+    out.z_q.sum().backward()
+    assert torch.equal(z.grad, torch.ones_like(z))  # straight-through: d z_q / d z = identity
+    assert torch.equal(q.snap(z.detach()), out.z_q.detach())
+
+
+def test_vq_loss_matches_the_paper_formula_on_a_hand_computed_example():
+    # One chunk of 2 steps x 1 action dim, one latent of dim 2.
+    a = torch.tensor([[[1.0], [2.0]]])
+    a_hat = torch.tensor([[[1.5], [1.0]]])
+    z = torch.tensor([[[1.0, 0.0]]])
+    z_e = torch.tensor([[[0.0, 2.0]]])
+    quantized = QuantizerOutput(
+        z_q=z_e,
+        indices=torch.zeros(1, 1, dtype=torch.long),
+        codebook_loss=torch.nn.functional.mse_loss(z_e, z),
+        commitment_loss=torch.nn.functional.mse_loss(z, z_e),
+    )
+    # L1 = (0.5 + 1.0) / 2 = 0.75; each squared term = (1 + 4) / 2 = 2.5; beta = 0.5 -> 0.75 + 0.5*2.5*2 = 3.25
+    total, l1 = vq_loss(a_hat, a, quantized, beta=0.5, action_is_pad=None)
+    assert l1.item() == 0.75
+    assert abs(total.item() - 3.25) < 1e-6
+
+
+def test_vq_loss_excludes_padded_steps():
+    a = torch.zeros(1, 3, 2)
+    a_hat = torch.tensor([[[1.0, 1.0], [1.0, 1.0], [100.0, 100.0]]])
+    q = QuantizerOutput(a_hat[:, :1], torch.zeros(1, 1, dtype=torch.long), torch.tensor(0.0), torch.tensor(0.0))
+    pad = torch.tensor([[False, False, True]])
+    _, l1 = vq_loss(a_hat, a, q, beta=1.0, action_is_pad=pad)
+    assert l1.item() == 1.0
+
+
+def test_codebook_usage_and_perplexity():
+    perplexity, used = VectorQuantizer.usage(torch.tensor([0, 1, 2, 3]), codebook_size=8)
+    assert used == 4 and abs(perplexity - 4.0) < 1e-5
+    perplexity, used = VectorQuantizer.usage(torch.tensor([5, 5, 5]), codebook_size=8)
+    assert used == 1 and abs(perplexity - 1.0) < 1e-6
+
+
+def test_vqvae_shapes_and_gradients_reach_encoder_and_codebook():
+    vq = ActionVQVAE(7, 5, chunk_size=6, n_latent=3, latent_dim=4, codebook_size=10, hidden_dim=16,
+                     n_encoder_layers=1, n_decoder_layers=2, n_heads=2, dim_feedforward=32, dropout=0.0)
+    actions, state, obs = torch.randn(2, 6, 7), torch.randn(2, 5), torch.randn(2, 9, 16)
+    out = vq(actions, state, obs)
+    assert out.actions_hat.shape == (2, 6, 7)
+    assert out.quantized.z_q.shape == (2, 3, 4) and out.quantized.indices.shape == (2, 3)
+    loss, _ = vq_loss(out.actions_hat, actions, out.quantized, 1.0, None)
+    loss.backward()
+    assert vq.encoder.to_latent.weight.grad.abs().sum() > 0
+    assert vq.quantizer.codebook.weight.grad.abs().sum() > 0
