@@ -87,8 +87,9 @@ class DiscreteConfig(PreTrainedConfig):
             `diffusion`: stage 2 only, starting from a stage-1 checkpoint given with `--policy.path`.
         vqvae_steps: Stage-1 optimizer steps when `training_stage=both`.
         optimizer_lr: Peak learning rate of both stages.
-        optimizer_lr_backbone: Learning rate of the vision backbone(s) (lower, as ACT does, to keep pretrained
-            features).
+        optimizer_lr_backbone: Learning rate of pretrained vision backbone(s) (lower, as ACT does, to keep the
+            pretrained features). A randomly initialised backbone (`pretrained_backbone_weights=None`) has nothing
+            to keep and trains at `optimizer_lr`.
         optimizer_weight_decay: AdamW weight decay.
         optimizer_grad_clip_norm: Gradient clipping norm.
         scheduler_warmup_steps: Linear warm-up at the start of each stage; stage 1 then stays constant, stage 2

@@ -40,18 +40,7 @@ class DiscretePolicy(PreTrainedPolicy):
         self.observation_encoder = ObservationEncoder(config, text_dim)
         state_ft = config.robot_state_feature
         self.vqvae = ActionVQVAE(
-            action_dim=config.action_feature.shape[0],
-            state_dim=state_ft.shape[0] if state_ft is not None else None,
-            chunk_size=config.chunk_size,
-            n_latent=config.n_latent,
-            latent_dim=config.latent_dim,
-            codebook_size=config.codebook_size,
-            hidden_dim=config.hidden_dim,
-            n_encoder_layers=config.n_encoder_layers,
-            n_decoder_layers=config.n_decoder_layers,
-            n_heads=config.n_heads,
-            dim_feedforward=config.dim_feedforward,
-            dropout=config.dropout,
+            config, config.action_feature.shape[0], state_ft.shape[0] if state_ft is not None else None
         )
         self.denoiser_observation_encoder = (
             ObservationEncoder(config, text_dim) if config.separate_denoiser_encoder else None
@@ -101,9 +90,11 @@ class DiscretePolicy(PreTrainedPolicy):
         stage2 = list(self.latent_diffusion.parameters())
         if self.denoiser_observation_encoder is not None:
             stage2 += list(self.denoiser_observation_encoder.parameters())
+        pretrained = self.config.pretrained_backbone_weights is not None
+        backbone_lr = self.config.optimizer_lr_backbone if pretrained else self.config.optimizer_lr
         groups = [
             {"params": [p for p in stage1 if id(p) not in backbone], "stage": 1},
-            {"params": [p for p in stage1 if id(p) in backbone], "stage": 1, "lr": self.config.optimizer_lr_backbone},
+            {"params": [p for p in stage1 if id(p) in backbone], "stage": 1, "lr": backbone_lr},
             {"params": stage2, "stage": 2},
         ]
         return [g for g in groups if g["params"]]

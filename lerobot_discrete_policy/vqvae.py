@@ -12,13 +12,15 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
 
+from .configuration_discrete import DiscreteConfig
 
-def _transformer_layer_kwargs(d_model: int, n_heads: int, dim_feedforward: int, dropout: float) -> dict:
+
+def _transformer_layer_kwargs(config: DiscreteConfig) -> dict:
     return {
-        "d_model": d_model,
-        "nhead": n_heads,
-        "dim_feedforward": dim_feedforward,
-        "dropout": dropout,
+        "d_model": config.hidden_dim,
+        "nhead": config.n_heads,
+        "dim_feedforward": config.dim_feedforward,
+        "dropout": config.dropout,
         "activation": "gelu",
         "batch_first": True,
         "norm_first": True,
@@ -76,30 +78,19 @@ class ActionEncoder(nn.Module):
     """`E(a_{t:t+h}, m)`: transformer encoder over [n_latent learned queries, proprioception, action steps]; the
     outputs at the query positions, projected to `latent_dim`, are `z`. It never sees images or language."""
 
-    def __init__(
-        self,
-        action_dim: int,
-        state_dim: int | None,
-        chunk_size: int,
-        n_latent: int,
-        latent_dim: int,
-        hidden_dim: int,
-        n_layers: int,
-        n_heads: int,
-        dim_feedforward: int,
-        dropout: float,
-    ):
+    def __init__(self, config: DiscreteConfig, action_dim: int, state_dim: int | None):
         super().__init__()
-        self.n_latent = n_latent
-        self.action_proj = nn.Linear(action_dim, hidden_dim)
-        self.state_proj = nn.Linear(state_dim, hidden_dim) if state_dim is not None else None
-        n_tokens = n_latent + chunk_size + (1 if state_dim is not None else 0)
-        self.latent_queries = nn.Parameter(torch.randn(n_latent, hidden_dim) * 0.02)
-        self.pos_embed = nn.Parameter(torch.randn(n_tokens, hidden_dim) * 0.02)
-        layer = nn.TransformerEncoderLayer(**_transformer_layer_kwargs(hidden_dim, n_heads, dim_feedforward, dropout))
-        self.transformer = nn.TransformerEncoder(layer, n_layers, enable_nested_tensor=False)
-        self.norm = nn.LayerNorm(hidden_dim)
-        self.to_latent = nn.Linear(hidden_dim, latent_dim)
+        d = config.hidden_dim
+        self.n_latent = config.n_latent
+        self.action_proj = nn.Linear(action_dim, d)
+        self.state_proj = nn.Linear(state_dim, d) if state_dim is not None else None
+        n_tokens = config.n_latent + config.chunk_size + (1 if state_dim is not None else 0)
+        self.latent_queries = nn.Parameter(torch.randn(config.n_latent, d) * 0.02)
+        self.pos_embed = nn.Parameter(torch.randn(n_tokens, d) * 0.02)
+        layer = nn.TransformerEncoderLayer(**_transformer_layer_kwargs(config))
+        self.transformer = nn.TransformerEncoder(layer, config.n_encoder_layers, enable_nested_tensor=False)
+        self.norm = nn.LayerNorm(d)
+        self.to_latent = nn.Linear(d, config.latent_dim)
 
     def forward(self, actions: Tensor, state: Tensor | None) -> Tensor:
         """actions: (B, h, action_dim), state: (B, state_dim) or None -> z: (B, n_latent, latent_dim)."""
@@ -117,26 +108,16 @@ class ActionDecoder(nn.Module):
     """`D(z_e, l, o)`: a transformer decoder whose `h` learned action queries attend to the quantized latent
     tokens together with the observation and language tokens, and regress the action chunk."""
 
-    def __init__(
-        self,
-        action_dim: int,
-        chunk_size: int,
-        n_latent: int,
-        latent_dim: int,
-        hidden_dim: int,
-        n_layers: int,
-        n_heads: int,
-        dim_feedforward: int,
-        dropout: float,
-    ):
+    def __init__(self, config: DiscreteConfig, action_dim: int):
         super().__init__()
-        self.latent_proj = nn.Linear(latent_dim, hidden_dim)
-        self.latent_pos = nn.Parameter(torch.randn(n_latent, hidden_dim) * 0.02)
-        self.action_queries = nn.Parameter(torch.randn(chunk_size, hidden_dim) * 0.02)
-        layer = nn.TransformerDecoderLayer(**_transformer_layer_kwargs(hidden_dim, n_heads, dim_feedforward, dropout))
-        self.transformer = nn.TransformerDecoder(layer, n_layers)
-        self.norm = nn.LayerNorm(hidden_dim)
-        self.action_head = nn.Linear(hidden_dim, action_dim)
+        d = config.hidden_dim
+        self.latent_proj = nn.Linear(config.latent_dim, d)
+        self.latent_pos = nn.Parameter(torch.randn(config.n_latent, d) * 0.02)
+        self.action_queries = nn.Parameter(torch.randn(config.chunk_size, d) * 0.02)
+        layer = nn.TransformerDecoderLayer(**_transformer_layer_kwargs(config))
+        self.transformer = nn.TransformerDecoder(layer, config.n_decoder_layers)
+        self.norm = nn.LayerNorm(d)
+        self.action_head = nn.Linear(d, action_dim)
 
     def forward(self, z_e: Tensor, obs_tokens: Tensor) -> Tensor:
         """z_e: (B, n_latent, latent_dim), obs_tokens: (B, n_obs_tokens, hidden_dim) -> (B, h, action_dim)."""
@@ -156,29 +137,11 @@ class VQVAEOutput:
 class ActionVQVAE(nn.Module):
     """Encoder, bottleneck and decoder of stage 1."""
 
-    def __init__(
-        self,
-        action_dim: int,
-        state_dim: int | None,
-        chunk_size: int,
-        n_latent: int,
-        latent_dim: int,
-        codebook_size: int,
-        hidden_dim: int,
-        n_encoder_layers: int,
-        n_decoder_layers: int,
-        n_heads: int,
-        dim_feedforward: int,
-        dropout: float,
-    ):
+    def __init__(self, config: DiscreteConfig, action_dim: int, state_dim: int | None):
         super().__init__()
-        common = {"hidden_dim": hidden_dim, "n_heads": n_heads, "dim_feedforward": dim_feedforward, "dropout": dropout}
-        self.codebook_size = codebook_size
-        self.encoder = ActionEncoder(
-            action_dim, state_dim, chunk_size, n_latent, latent_dim, n_layers=n_encoder_layers, **common
-        )
-        self.quantizer = VectorQuantizer(codebook_size, latent_dim)
-        self.decoder = ActionDecoder(action_dim, chunk_size, n_latent, latent_dim, n_layers=n_decoder_layers, **common)
+        self.encoder = ActionEncoder(config, action_dim, state_dim)
+        self.quantizer = VectorQuantizer(config.codebook_size, config.latent_dim)
+        self.decoder = ActionDecoder(config, action_dim)
 
     def quantize_chunk(self, actions: Tensor, state: Tensor | None) -> QuantizerOutput:
         """`S(E(a, m))`: (B, h, action_dim) -> quantized latents (B, n_latent, latent_dim)."""

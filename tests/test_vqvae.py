@@ -2,6 +2,8 @@ import torch
 
 from lerobot_discrete_policy.vqvae import ActionVQVAE, QuantizerOutput, VectorQuantizer, vq_loss
 
+from conftest import make_tiny_config
+
 
 def test_quantizer_picks_nearest_code_and_passes_straight_through_gradient():
     q = VectorQuantizer(codebook_size=3, latent_dim=2)
@@ -50,9 +52,10 @@ def test_codebook_usage_and_perplexity():
     assert used == 1 and abs(perplexity - 1.0) < 1e-6
 
 
-def test_vqvae_shapes_and_gradients_reach_encoder_and_codebook():
-    vq = ActionVQVAE(7, 5, chunk_size=6, n_latent=3, latent_dim=4, codebook_size=10, hidden_dim=16,
-                     n_encoder_layers=1, n_decoder_layers=2, n_heads=2, dim_feedforward=32, dropout=0.0)
+def test_vqvae_shapes_and_gradients_reach_encoder_and_codebook(text_encoder_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], chunk_size=6, n_action_steps=2, n_latent=3,
+                           latent_dim=4, codebook_size=10, hidden_dim=16, n_decoder_layers=2, dropout=0.0)
+    vq = ActionVQVAE(cfg, action_dim=7, state_dim=5)
     actions, state, obs = torch.randn(2, 6, 7), torch.randn(2, 5), torch.randn(2, 9, 16)
     out = vq(actions, state, obs)
     assert out.actions_hat.shape == (2, 6, 7)
