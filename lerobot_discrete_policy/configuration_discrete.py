@@ -65,6 +65,10 @@ class DiscreteConfig(PreTrainedConfig):
         latent_dim: Dimension `f` of each latent embedding and code (paper ablation 32/64/128, best 128).
         codebook_size: Codebook categories `c` (paper ablation 256/512/1024, best 1024).
         vq_beta: `β` weighting both the codebook and the commitment term of the VQ loss (paper: 1.0).
+        codebook_data_init: Initialise the codebook from encoder outputs of the first training batch (the paper is
+            silent; without it the codebook collapsed to a single code here).
+        dead_code_threshold: Restart a code whose moving-average use per batch (decay 0.99) falls below this onto
+            a random encoder output of the batch; 0 disables restarts.
 
     Latent diffusion model (stage 2):
         separate_denoiser_encoder: False: the denoiser is conditioned on the frozen stage-1 observation encoder
@@ -130,6 +134,8 @@ class DiscreteConfig(PreTrainedConfig):
     latent_dim: int = 128
     codebook_size: int = 1024
     vq_beta: float = 1.0
+    codebook_data_init: bool = True
+    dead_code_threshold: float = 0.05
 
     # Latent diffusion model.
     separate_denoiser_encoder: bool = False
@@ -177,6 +183,8 @@ class DiscreteConfig(PreTrainedConfig):
                 f"codebook_size={self.codebook_size}: a codebook of fewer than 2 codes cannot encode different "
                 "action modes (paper: 256/512/1024)."
             )
+        if self.dead_code_threshold < 0:
+            raise ValueError(f"dead_code_threshold={self.dead_code_threshold} must be >= 0 (0 disables restarts).")
         if self.hidden_dim % self.n_heads != 0:
             raise ValueError(f"hidden_dim={self.hidden_dim} must be divisible by n_heads={self.n_heads}.")
         if self.hidden_dim % 2 != 0:

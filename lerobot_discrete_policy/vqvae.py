@@ -39,12 +39,43 @@ class QuantizerOutput:
 
 
 class VectorQuantizer(nn.Module):
-    """Bottleneck `S`: replaces each latent embedding by its nearest codebook entry `e_j`, j = argmin ‖z − e_i‖₂."""
+    """Bottleneck `S`: replaces each latent embedding by its nearest codebook entry `e_j`, j = argmin ‖z − e_i‖₂.
 
-    def __init__(self, codebook_size: int, latent_dim: int):
+    Plain VQ-VAE codebooks collapse onto a few codes (seen here: one code in use after 100 steps), which leaves
+    the decoder nothing to decode. Two standard remedies, both on by default and off with the config flags:
+    data-dependent initialisation (the codebook starts as encoder outputs of the first training batch) and
+    dead-code restarts (a code whose moving-average usage falls below `dead_code_threshold` is moved onto a random
+    encoder output of the current batch).
+    """
+
+    def __init__(self, codebook_size: int, latent_dim: int, data_init: bool = True, dead_code_threshold: float = 0.0):
         super().__init__()
         self.codebook = nn.Embedding(codebook_size, latent_dim)
         nn.init.normal_(self.codebook.weight)
+        self.data_init = data_init
+        self.dead_code_threshold = dead_code_threshold
+        self.usage_decay = 0.99
+        self.register_buffer("initialized", torch.tensor(not data_init))
+        # Moving average of how often each code is picked per batch; starts at 1 so new codes get a grace period.
+        self.register_buffer("ema_usage", torch.ones(codebook_size))
+
+    @torch.no_grad()
+    def _maintain_codebook(self, z: Tensor, indices: Tensor) -> None:
+        flat = z.detach().reshape(-1, z.shape[-1])
+        codes = self.codebook.weight
+        if not bool(self.initialized):
+            pick = torch.randint(0, flat.shape[0], (codes.shape[0],), device=flat.device)
+            codes.copy_(flat[pick] + 1e-3 * flat.std() * torch.randn_like(codes))
+            self.initialized.fill_(True)
+            return
+        counts = torch.bincount(indices.flatten(), minlength=codes.shape[0]).to(self.ema_usage.dtype)
+        self.ema_usage.mul_(self.usage_decay).add_(counts, alpha=1 - self.usage_decay)
+        dead = self.ema_usage < self.dead_code_threshold
+        n_dead = int(dead.sum())
+        if n_dead:
+            pick = torch.randint(0, flat.shape[0], (n_dead,), device=flat.device)
+            codes[dead] = flat[pick]
+            self.ema_usage[dead] = 1.0
 
     def nearest_code(self, z: Tensor) -> Tensor:
         """z: (..., f) -> (...) index of the nearest code (squared Euclidean distance)."""
@@ -58,6 +89,8 @@ class VectorQuantizer(nn.Module):
         return self.codebook(self.nearest_code(z))
 
     def forward(self, z: Tensor) -> QuantizerOutput:
+        if self.training and (self.data_init or self.dead_code_threshold > 0):
+            self._maintain_codebook(z, self.nearest_code(z.detach()))
         indices = self.nearest_code(z)
         z_e = self.codebook(indices)
         codebook_loss = F.mse_loss(z_e, z.detach())
@@ -140,7 +173,9 @@ class ActionVQVAE(nn.Module):
     def __init__(self, config: DiscreteConfig, action_dim: int, state_dim: int | None):
         super().__init__()
         self.encoder = ActionEncoder(config, action_dim, state_dim)
-        self.quantizer = VectorQuantizer(config.codebook_size, config.latent_dim)
+        self.quantizer = VectorQuantizer(
+            config.codebook_size, config.latent_dim, config.codebook_data_init, config.dead_code_threshold
+        )
         self.decoder = ActionDecoder(config, action_dim)
 
     def quantize_chunk(self, actions: Tensor, state: Tensor | None) -> QuantizerOutput:

@@ -6,7 +6,7 @@ from conftest import make_tiny_config
 
 
 def test_quantizer_picks_nearest_code_and_passes_straight_through_gradient():
-    q = VectorQuantizer(codebook_size=3, latent_dim=2)
+    q = VectorQuantizer(codebook_size=3, latent_dim=2, data_init=False)
     with torch.no_grad():
         q.codebook.weight.copy_(torch.tensor([[0.0, 0.0], [1.0, 1.0], [-2.0, 0.0]]))
     z = torch.tensor([[[0.9, 1.2], [-1.4, 0.1], [0.1, -0.2]]], requires_grad=True)
@@ -64,3 +64,27 @@ def test_vqvae_shapes_and_gradients_reach_encoder_and_codebook(text_encoder_path
     loss.backward()
     assert vq.encoder.to_latent.weight.grad.abs().sum() > 0
     assert vq.quantizer.codebook.weight.grad.abs().sum() > 0
+
+
+def test_codebook_starts_from_encoder_outputs_and_dead_codes_restart():
+    torch.manual_seed(0)
+    q = VectorQuantizer(codebook_size=8, latent_dim=4, data_init=True, dead_code_threshold=0.5).train()
+    z = 10.0 + torch.randn(2, 16, 4)  # far from the N(0, 1) initial codebook
+    out = q(z)
+    assert bool(q.initialized)
+    assert (q.codebook.weight - 10.0).abs().mean() < 2.0  # moved onto the data
+    _, used = VectorQuantizer.usage(out.indices, 8)
+    assert used > 1
+    # Make code 0 unused for long: its usage decays below the threshold and it is moved onto an encoder output.
+    with torch.no_grad():
+        q.codebook.weight[0] = 1e6
+    for _ in range(80):
+        q(z)
+    assert q.codebook.weight[0].abs().max() < 100.0
+
+
+def test_without_remedies_the_codebook_is_left_alone():
+    q = VectorQuantizer(codebook_size=8, latent_dim=4, data_init=False, dead_code_threshold=0.0).train()
+    before = q.codebook.weight.clone()
+    q(torch.randn(2, 5, 4))
+    assert torch.equal(before, q.codebook.weight)
