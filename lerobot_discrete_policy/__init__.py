@@ -1,6 +1,7 @@
 """Discrete Policy (Wu, Zhu et al., ICRA 2025) as a LeRobot policy plugin: `--policy.type=discrete`."""
 
 from .configuration_discrete import DiscreteConfig
+from .metaworld_env import MetaworldCamerasEnvConfig
 from .modeling_discrete import DiscretePolicy
 from .processor_discrete import make_discrete_pre_post_processors
 from .schedulers import DiscreteTwoStageSchedulerConfig
@@ -9,5 +10,6 @@ __all__ = [
     "DiscreteConfig",
     "DiscretePolicy",
     "DiscreteTwoStageSchedulerConfig",
+    "MetaworldCamerasEnvConfig",
     "make_discrete_pre_post_processors",
 ]

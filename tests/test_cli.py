@@ -35,10 +35,11 @@ def dataset(tmp_path_factory) -> Path:
     return build_synthetic_dataset(tmp_path_factory.mktemp("data") / "ds", CAMERAS, n_episodes=4)
 
 
-def train(out: Path, dataset: Path, text_encoder: str, steps: int, vqvae_steps: int, extra=()) -> str:
+def train(out: Path, dataset: Path, text_encoder: str, steps: int, vqvae_steps: int, extra=(),
+          repo_id: str = "local/synthetic") -> str:
     return run(
         ["lerobot-train", *tiny_cli_flags(text_encoder, vqvae_steps),
-         "--dataset.repo_id=local/synthetic", f"--dataset.root={dataset}", f"--steps={steps}", "--batch_size=4",
+         f"--dataset.repo_id={repo_id}", f"--dataset.root={dataset}", f"--steps={steps}", "--batch_size=4",
          "--save_freq=2", "--log_freq=1", f"--output_dir={out}", "--num_workers=0", "--wandb.enable=false",
          "--seed=3", *extra]
     )
@@ -118,3 +119,20 @@ def test_hub_push_then_lerobot_eval_on_metaworld(tmp_path, text_encoder_path):
          "--eval.n_episodes=1", "--eval.batch_size=1", f"--output_dir={out}"], env_extra={"HF_HUB_CACHE": str(hub)})
     info = json.loads((out / "eval_info.json").read_text())
     assert info["overall"]["n_episodes"] == 1 and "pc_success" in info["overall"]
+
+
+def test_lerobot_eval_on_the_plugin_multi_camera_env(tmp_path, text_encoder_path):
+    """A policy trained on the two-camera layout runs under `lerobot-eval --env.type=metaworld_cameras`."""
+    from lerobot_discrete_policy.metaworld_demos import generate
+
+    data = tmp_path / "mw"
+    generate(["reach-v3", "drawer-close-v3"], 2, data, image_size=32, layout="cameras", cameras=["corner2", "corner3"])
+    train(tmp_path / "train", data, text_encoder_path, steps=2, vqvae_steps=1, repo_id="local/metaworld")
+    out = tmp_path / "eval"
+    run(["lerobot-eval", f"--policy.path={tmp_path / 'train/checkpoints/last/pretrained_model'}",
+         "--env.type=metaworld_cameras", "--env.task=reach-v3,drawer-close-v3", "--env.cameras=[corner2,corner3]",
+         "--env.image_size=32", "--env.episode_length=10", "--eval.n_episodes=2", "--eval.batch_size=2",
+         "--eval.use_async_envs=true", f"--output_dir={out}"])
+    info = json.loads((out / "eval_info.json").read_text())
+    assert set(info["per_group"]) == {"reach-v3", "drawer-close-v3"}
+    assert info["overall"]["n_episodes"] == 4

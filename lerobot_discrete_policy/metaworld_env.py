@@ -1,0 +1,206 @@
+"""MetaWorld with fixed multi-camera views and fast software rendering, registered for `lerobot-eval`.
+
+`--env.type=metaworld_cameras` gives a policy exactly the observations `metaworld_demos --layout cameras` records:
+`observation.images.<camera>` at `image_size`, `observation.state` (hand xyz + gripper), optionally
+`observation.environment_state` (39-D), the instruction as `task_description`, and MetaWorld's success signal.
+
+Rendering: every camera is drawn by a `mujoco.Renderer` owned by the env (its own EGL context, made current on
+each render, so many envs in one process or in async workers each draw their own scene), with MSAA, shadows and
+reflections off — several times faster with software OpenGL.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+
+# Camera `corner2` as lerobot's MetaWorld env sets it up: moved, and its frames flipped on both axes.
+CORNER2_POS = (0.75, 0.075, 0.7)
+FLIPPED_CAMERAS = ("corner2",)
+CAMERAS = ("corner", "corner2", "corner3", "topview", "behindGripper", "gripperPOV")
+
+
+class MetaworldCamerasEnv(gym.Env):
+    """One MetaWorld v3 task (MT1, randomized initial state per seed) observed by fixed cameras."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 80}
+
+    def __init__(
+        self,
+        task: str,
+        cameras: tuple[str, ...] = ("corner2", "corner3"),
+        image_size: int = 64,
+        environment_state: bool = True,
+        episode_length: int = 500,
+    ):
+        from lerobot.envs.metaworld import TASK_DESCRIPTIONS
+
+        super().__init__()
+        unknown = [c for c in cameras if c not in CAMERAS]
+        if unknown or not cameras:
+            raise ValueError(f"cameras={list(cameras)}: each must be one of {CAMERAS}.")
+        if task not in TASK_DESCRIPTIONS:
+            raise ValueError(f"Unknown MetaWorld task {task!r} (expected a -v3 task such as 'reach-v3').")
+        self.task = task
+        self.task_description = TASK_DESCRIPTIONS[task]
+        self.cameras = tuple(cameras)
+        self.image_size = image_size
+        self.environment_state = environment_state
+        self._max_episode_steps = episode_length
+        self._env = None  # built lazily, inside the (async) worker that uses it
+        self._renderer = None
+        self._steps = 0
+        image = spaces.Box(0, 255, (image_size, image_size, 3), dtype=np.uint8)
+        obs = {
+            "pixels": spaces.Dict({cam: image for cam in self.cameras}),
+            "agent_pos": spaces.Box(-1000.0, 1000.0, (4,), dtype=np.float64),
+        }
+        if environment_state:
+            obs["environment_state"] = spaces.Box(-1000.0, 1000.0, (39,), dtype=np.float64)
+        self.observation_space = spaces.Dict(obs)
+        self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
+
+    def _ensure_env(self) -> None:
+        if self._env is not None:
+            return
+        import metaworld
+        import mujoco
+
+        mt1 = metaworld.MT1(self.task, seed=42)
+        env = mt1.train_classes[self.task]()
+        env.set_task(mt1.train_tasks[0])
+        env.model.cam_pos[mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_CAMERA, "corner2")] = CORNER2_POS
+        env.model.vis.quality.offsamples = 0  # no MSAA: ~5x faster software rendering
+        env.reset()
+        env._freeze_rand_vec = False  # randomize the initial state per reset, seeded by reset(seed=...)
+        env.seeded_rand_vec = True
+        self._env = env
+        self._renderer = mujoco.Renderer(env.model, self.image_size, self.image_size)
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+
+    def render_cameras(self) -> dict[str, np.ndarray]:
+        """{camera: (image_size, image_size, 3) uint8}."""
+        self._ensure_env()
+        frames = {}
+        for cam in self.cameras:
+            self._renderer._gl_context.make_current()
+            self._renderer.update_scene(self._env.data, camera=cam)
+            img = self._renderer.render()
+            frames[cam] = np.ascontiguousarray(np.flip(img, (0, 1)) if cam in FLIPPED_CAMERAS else img)
+        return frames
+
+    def render(self) -> np.ndarray:
+        return self.render_cameras()[self.cameras[0]]
+
+    def _observation(self, raw_obs: np.ndarray) -> dict[str, Any]:
+        obs = {"pixels": self.render_cameras(), "agent_pos": raw_obs[:4].astype(np.float64)}
+        if self.environment_state:
+            obs["environment_state"] = raw_obs.astype(np.float64)
+        return obs
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        self._ensure_env()
+        super().reset(seed=seed)
+        if seed is not None:
+            self._env.seed(seed)
+        raw_obs, _ = self._env.reset(seed=seed)
+        self._raw_obs = raw_obs
+        self._steps = 0
+        return self._observation(raw_obs), {"is_success": False}
+
+    @property
+    def raw_observation(self) -> np.ndarray:
+        """The latest 39-D MetaWorld state (what the scripted experts read)."""
+        return self._raw_obs
+
+    def step(self, action: np.ndarray):
+        self._ensure_env()
+        action = np.asarray(action, dtype=np.float32)
+        if action.shape != (4,):
+            raise ValueError(f"Expected a (4,) MetaWorld action, got shape {action.shape}.")
+        raw_obs, reward, _, _, info = self._env.step(np.clip(action, -1.0, 1.0))
+        self._raw_obs = raw_obs
+        self._steps += 1
+        success = bool(info.get("success", 0))
+        truncated = self._steps >= self._max_episode_steps
+        info = {**info, "task": self.task, "is_success": success}
+        return self._observation(raw_obs), float(reward), success, truncated, info
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._env is not None:
+            self._env.close()
+            self._env = None
+
+
+@EnvConfig.register_subclass("metaworld_cameras")
+@dataclass
+class MetaworldCamerasEnvConfig(EnvConfig):
+    """`lerobot-eval --env.type=metaworld_cameras --env.task=reach-v3,easy ...`.
+
+    Attributes:
+        task: Comma list of MetaWorld `-v3` tasks and/or LeRobot groups (easy, medium, hard, very_hard).
+        fps: As LeRobot's MetaWorld env.
+        episode_length: Steps before an episode is truncated (MetaWorld's own limit is 500).
+        cameras: Fixed cameras, each becoming `observation.images.<camera>`.
+        image_size: Square render size of every camera.
+        environment_state: Also give the 39-D MetaWorld state as `observation.environment_state`.
+    """
+
+    task: str | None = None
+    fps: int = 80
+    episode_length: int = 500
+    cameras: list[str] = field(default_factory=lambda: ["corner2", "corner3"])
+    image_size: int = 64
+    environment_state: bool = True
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,))}
+        self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE}
+        for cam in self.cameras:
+            key = f"pixels/{cam}"
+            self.features[key] = PolicyFeature(type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3))
+            self.features_map[key] = f"{OBS_IMAGES}.{cam}"
+        self.features["agent_pos"] = PolicyFeature(type=FeatureType.STATE, shape=(4,))
+        if self.environment_state:
+            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(39,))
+            self.features_map["environment_state"] = OBS_ENV_STATE
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {
+            "cameras": tuple(self.cameras),
+            "image_size": self.image_size,
+            "environment_state": self.environment_state,
+            "episode_length": self.episode_length,
+        }
+
+    def create_envs(self, n_envs: int, use_async_envs: bool = False) -> dict[str, dict[int, gym.vector.VectorEnv]]:
+        from .metaworld_demos import resolve_groups
+
+        if not self.task:
+            raise ValueError("--env.task is required: a comma list of MetaWorld -v3 tasks or groups.")
+        async_ = use_async_envs and n_envs > 1
+        out: dict[str, dict[int, gym.vector.VectorEnv]] = {}
+        for group, tasks in resolve_groups(self.task).items():
+            out[group] = {}
+            for tid, task in enumerate(tasks):
+                fns = [lambda t=task: MetaworldCamerasEnv(t, **self.gym_kwargs) for _ in range(n_envs)]
+                if async_:
+                    out[group][tid] = gym.vector.AsyncVectorEnv(fns, context="forkserver")
+                else:
+                    out[group][tid] = gym.vector.SyncVectorEnv(fns)
+        return out
+

@@ -1,0 +1,57 @@
+import pytest
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from lerobot_discrete_policy.datasets import is_complete
+from lerobot_discrete_policy.metaworld_demos import generate, resolve_groups, resolve_tasks
+
+TASKS = ["reach-v3", "button-press-topdown-v3"]
+
+
+def test_two_task_multi_camera_dataset_loads_with_the_right_features_and_instructions(tmp_path):
+    root = tmp_path / "mw"
+    rates = generate(TASKS, 2, root, image_size=32, layout="cameras", cameras=["corner2", "corner3"])
+    assert set(rates) == set(TASKS) and all(0 < r <= 1 for r in rates.values())
+    assert is_complete(root) and not (tmp_path / "mw.partial").exists()
+    ds = LeRobotDataset("local/metaworld", root=root)
+    assert ds.num_episodes == 4
+    assert set(ds.meta.tasks.index) == {"Reach a goal position", "Press a button from the top"}
+    assert ds.fps == 80
+    item = ds[0]
+    assert item["observation.images.corner2"].shape == (3, 32, 32)
+    assert item["observation.images.corner3"].shape == (3, 32, 32)
+    assert item["observation.state"].shape == (4,) and item["observation.environment_state"].shape == (39,)
+    assert item["action"].shape == (4,) and item["task"] == "Reach a goal position"
+    assert item["observation.images.corner2"].mean() > 0.08
+
+
+def test_stock_layout_matches_lerobots_metaworld_env(tmp_path):
+    generate(["reach-v3"], 1, tmp_path / "s", image_size=32, environment_state=False)
+    ds = LeRobotDataset("local/metaworld", root=tmp_path / "s")
+    assert set(ds.meta.camera_keys) == {"observation.image"}
+    assert "observation.environment_state" not in ds.features
+
+
+def test_interrupted_generation_leaves_nothing_that_looks_complete(tmp_path, monkeypatch):
+    import lerobot_discrete_policy.metaworld_demos as demos
+
+    calls = {"n": 0}
+    real = demos.expert_episode
+
+    def dying(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(demos, "expert_episode", dying)
+    with pytest.raises(KeyboardInterrupt):
+        generate(["reach-v3"], 2, tmp_path / "mw", image_size=32)
+    assert not (tmp_path / "mw").exists()
+    assert not is_complete(tmp_path / "mw.partial")
+
+
+def test_task_groups():
+    assert resolve_groups("reach-v3,easy")["reach-v3"] == ["reach-v3"]
+    assert len(resolve_tasks("mt10")) == 10 and len(resolve_tasks("medium")) == 11 and len(resolve_tasks("hard")) == 6
+    with pytest.raises(ValueError, match="nope-v3"):
+        resolve_tasks("nope-v3")

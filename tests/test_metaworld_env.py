@@ -1,0 +1,76 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from lerobot.envs.configs import EnvConfig
+from lerobot.envs.metaworld import TASK_POLICY_MAPPING
+from lerobot.envs.utils import preprocess_observation
+
+from lerobot_discrete_policy.metaworld_env import MetaworldCamerasEnv, MetaworldCamerasEnvConfig
+
+
+def _not_black(img: np.ndarray) -> bool:
+    return img.dtype == np.uint8 and img.mean() > 20 and img.std() > 10
+
+
+def test_expert_succeeds_and_every_camera_renders():
+    env = MetaworldCamerasEnv("reach-v3", ("corner2", "corner3", "topview"), image_size=48, episode_length=200)
+    obs, _ = env.reset(seed=0)
+    assert env.task_description == "Reach a goal position"
+    assert set(obs["pixels"]) == {"corner2", "corner3", "topview"}
+    assert all(_not_black(img) and img.shape == (48, 48, 3) for img in obs["pixels"].values())
+    assert obs["agent_pos"].shape == (4,) and obs["environment_state"].shape == (39,)
+    expert = TASK_POLICY_MAPPING["reach-v3"]()
+    success = False
+    for _ in range(200):
+        obs, _, success, truncated, info = env.step(expert.get_action(env.raw_observation))
+        if success or truncated:
+            break
+    assert success and info["is_success"]
+    env.close()
+
+
+def test_episode_length_truncates():
+    env = MetaworldCamerasEnv("reach-v3", ("corner2",), image_size=32, episode_length=3, environment_state=False)
+    obs, _ = env.reset(seed=0)
+    assert "environment_state" not in obs
+    flags = [env.step(np.zeros(4))[3] for _ in range(3)]
+    assert flags == [False, False, True]
+    env.close()
+
+
+def test_many_envs_in_one_process_each_render_their_own_scene():
+    envs = [MetaworldCamerasEnv(t, ("corner2",), image_size=48) for t in ("reach-v3", "drawer-close-v3")]
+    frames = [env.reset(seed=0)[0]["pixels"]["corner2"] for env in envs]
+    frames += [env.step(np.zeros(4))[0]["pixels"]["corner2"] for env in envs]
+    assert all(_not_black(f) for f in frames)
+    assert not np.array_equal(frames[2], frames[3])  # two different scenes, not one shared buffer
+    for env in envs:
+        env.close()
+
+
+def test_registered_config_and_async_vector_envs():
+    cfg = EnvConfig.get_choice_class("metaworld_cameras")(task="reach-v3,drawer-close-v3", cameras=["corner2"],
+                                                        image_size=32, episode_length=5)
+    assert isinstance(cfg, MetaworldCamerasEnvConfig)
+    assert cfg.features_map["pixels/corner2"] == "observation.images.corner2"
+    envs = cfg.create_envs(n_envs=2, use_async_envs=True)
+    assert set(envs) == {"reach-v3", "drawer-close-v3"}
+    vec = envs["reach-v3"][0]
+    assert isinstance(vec, gym.vector.AsyncVectorEnv)
+    obs, _ = vec.reset(seed=[0, 1])
+    batch = preprocess_observation(obs)
+    assert batch["observation.images.corner2"].shape == (2, 3, 32, 32)
+    assert batch["observation.environment_state"].shape == (2, 39)
+    assert batch["observation.images.corner2"].mean() > 0.08
+    assert list(vec.call("task_description")) == ["Reach a goal position"] * 2
+    assert vec.call("_max_episode_steps")[0] == 5
+    for group in envs.values():
+        for v in group.values():
+            v.close()
+
+
+def test_unknown_camera_or_task_is_refused():
+    with pytest.raises(ValueError, match="cameras"):
+        MetaworldCamerasEnv("reach-v3", ("nope",))
+    with pytest.raises(ValueError, match="reach-v9"):
+        MetaworldCamerasEnv("reach-v9")
