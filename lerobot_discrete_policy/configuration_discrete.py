@@ -91,6 +91,8 @@ class DiscreteConfig(PreTrainedConfig):
             `diffusion`: stage 2 only, starting from a stage-1 checkpoint given with `--policy.path`.
         vqvae_steps: Stage-1 optimizer steps when `training_stage=both`.
         optimizer_lr: Peak learning rate of both stages.
+        optimizer_lr_diffusion: Peak learning rate of the latent diffusion model in stage 2, or None for
+            `optimizer_lr` (short CPU runs learn the denoiser faster with a higher one).
         optimizer_lr_backbone: Learning rate of pretrained vision backbone(s) (lower, as ACT does, to keep the
             pretrained features). A randomly initialised backbone (`pretrained_backbone_weights=None`) has nothing
             to keep and trains at `optimizer_lr`.
@@ -155,6 +157,7 @@ class DiscreteConfig(PreTrainedConfig):
     training_stage: str = "both"
     vqvae_steps: int = 20_000
     optimizer_lr: float = 1e-4
+    optimizer_lr_diffusion: float | None = None
     optimizer_lr_backbone: float = 1e-5
     optimizer_weight_decay: float = 1e-4
     optimizer_grad_clip_norm: float = 10.0

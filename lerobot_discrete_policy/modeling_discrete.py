@@ -95,7 +95,7 @@ class DiscretePolicy(PreTrainedPolicy):
         groups = [
             {"params": [p for p in stage1 if id(p) not in backbone], "stage": 1},
             {"params": [p for p in stage1 if id(p) in backbone], "stage": 1, "lr": backbone_lr},
-            {"params": stage2, "stage": 2},
+            {"params": stage2, "stage": 2, "lr": self.config.optimizer_lr_diffusion or self.config.optimizer_lr},
         ]
         return [g for g in groups if g["params"]]
 

@@ -126,3 +126,12 @@ def test_language_can_be_disabled(text_encoder_path):
     batch = make_batch(cfg, text_encoder_path)
     del batch["observation.language.tokens"]
     policy.forward(batch)
+
+
+def test_param_groups_carry_their_stage_and_learning_rate(text_encoder_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], optimizer_lr=1e-3, optimizer_lr_diffusion=5e-3)
+    policy = DiscretePolicy(cfg)
+    groups = policy.get_optim_params()
+    assert [(g["stage"], g.get("lr")) for g in groups] == [(1, None), (1, 1e-3), (2, 5e-3)]
+    n_params = sum(len(g["params"]) for g in groups)
+    assert n_params == len(list(policy.parameters()))  # every parameter in exactly one group
