@@ -7,6 +7,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -19,7 +20,9 @@ CAMERAS = ["observation.images.left", "observation.images.right"]
 
 
 def run(cmd: list[str], env_extra: dict | None = None, timeout: int = 900) -> str:
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl", **(env_extra or {})}
+    # The CLIs installed next to this interpreter, whether or not its environment is activated.
+    path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl", "PATH": path, **(env_extra or {})}
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{out[-6000:]}"
