@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import shutil
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -36,7 +37,9 @@ def write_dataset(
     if root.exists():
         raise FileExistsError(f"{root} already exists; remove it or choose another --root.")
     partial = root.with_name(root.name + ".partial")
-    shutil.rmtree(partial, ignore_errors=True)
+    if partial.exists():
+        logging.warning("Discarding the incomplete dataset %s left by an interrupted run; starting clean.", partial)
+        shutil.rmtree(partial)
     partial.parent.mkdir(parents=True, exist_ok=True)
     ds = LeRobotDataset.create(repo_id, fps, features, root=partial, robot_type=robot_type, use_videos=use_videos)
     try:

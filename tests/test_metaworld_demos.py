@@ -31,7 +31,7 @@ def test_stock_layout_matches_lerobots_metaworld_env(tmp_path):
     assert "observation.environment_state" not in ds.features
 
 
-def test_interrupted_generation_leaves_nothing_that_looks_complete(tmp_path, monkeypatch):
+def test_interrupted_generation_leaves_nothing_that_looks_complete(tmp_path, monkeypatch, caplog):
     import lerobot_discrete_policy.metaworld_demos as demos
 
     calls = {"n": 0}
@@ -48,6 +48,10 @@ def test_interrupted_generation_leaves_nothing_that_looks_complete(tmp_path, mon
         generate(["reach-v3"], 2, tmp_path / "mw", image_size=32)
     assert not (tmp_path / "mw").exists()
     assert not is_complete(tmp_path / "mw.partial")
+    monkeypatch.setattr(demos, "expert_episode", real)
+    with caplog.at_level("WARNING"):
+        generate(["reach-v3"], 1, tmp_path / "mw", image_size=32)
+    assert "starting clean" in caplog.text and is_complete(tmp_path / "mw")
 
 
 def test_task_groups():
