@@ -153,9 +153,11 @@ class DiscretePolicy(PreTrainedPolicy):
                     "--policy.training_stage=diffusion."
                 )
             with torch.no_grad():
-                obs = self.observation_encoder(batch, text) if self.denoiser_observation_encoder is None else None
                 quantized = self.vqvae.quantize_chunk(actions, state)
-            cond = obs.global_cond if obs is not None else self.denoiser_observation_encoder(batch, text).global_cond
+                if self.denoiser_observation_encoder is None:
+                    cond = self.observation_encoder(batch, text).global_cond
+            if self.denoiser_observation_encoder is not None:
+                cond = self.denoiser_observation_encoder(batch, text).global_cond
             loss = self.latent_diffusion.loss(quantized.z_q, cond)
             logs = {"diffusion_loss": loss.item()}
         perplexity, codes_in_use = VectorQuantizer.usage(quantized.indices, self.config.codebook_size)

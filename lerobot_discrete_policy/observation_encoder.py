@@ -92,9 +92,7 @@ class FiLMVisionBackbone(nn.Module):
         self.films = (
             nn.ModuleList(FiLM(cond_dim, _out_channels(s)) for s in stages) if cond_dim is not None else None
         )
-        self.out_channels = _out_channels(model.features[-1]) if name.startswith("efficientnet") else _out_channels(
-            stages[-1]
-        )
+        self.out_channels = _out_channels(self.head if name.startswith("efficientnet") else stages[-1])
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
 
