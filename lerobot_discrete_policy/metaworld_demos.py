@@ -24,10 +24,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F  # noqa: N812
 
 from .datasets import is_complete, write_dataset
 from .metaworld_env import MetaworldCamerasEnv
+from .observation_encoder import resize_images
 
 LEROBOT_METAWORLD_FPS = 80  # lerobot.envs.configs.MetaworldEnv.fps
 LEROBOT_RENDER_SIZE = 480  # lerobot's MetaworldEnv renders 480x480
@@ -63,8 +63,7 @@ def resolve_tasks(spec: str) -> list[str]:
 
 
 def _resize(image: np.ndarray, size: int) -> np.ndarray:
-    t = torch.from_numpy(image).permute(2, 0, 1)[None].float() / 255.0
-    t = F.interpolate(t, size=(size, size), mode="bilinear", antialias=True)
+    t = resize_images(torch.from_numpy(image).permute(2, 0, 1)[None].float() / 255.0, (size, size))
     return (t[0].permute(1, 2, 0).clamp(0, 1) * 255).round().to(torch.uint8).numpy()
 
 

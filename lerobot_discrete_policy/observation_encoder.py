@@ -22,6 +22,14 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
+def resize_images(images: Tensor, size: tuple[int, int]) -> Tensor:
+    """(N, 3, H, W) in [0, 1] -> (N, 3, *size), antialiased bilinear; the one resize training data and eval frames
+    both go through."""
+    if tuple(images.shape[-2:]) == tuple(size):
+        return images
+    return F.interpolate(images, size=tuple(size), mode="bilinear", antialias=True)
+
+
 def _require(batch: dict[str, Tensor], key: str) -> Tensor:
     if key not in batch:
         given = sorted(k for k in batch if k.startswith("observation."))
@@ -158,10 +166,8 @@ class ObservationEncoder(nn.Module):
         images = []
         for key in self.camera_keys:
             img = _require(batch, key)
-            if self.config.resize_images_to is not None and tuple(img.shape[-2:]) != tuple(
-                self.config.resize_images_to
-            ):
-                img = F.interpolate(img, size=tuple(self.config.resize_images_to), mode="bilinear", antialias=True)
+            if self.config.resize_images_to is not None:
+                img = resize_images(img, tuple(self.config.resize_images_to))
             images.append(img)
         return torch.stack(images)
 
