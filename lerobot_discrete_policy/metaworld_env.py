@@ -56,6 +56,7 @@ class MetaworldCamerasEnv(gym.Env):
         self._max_episode_steps = episode_length
         self._env = None  # built lazily, inside the (async) worker that uses it
         self._renderer = None
+        self._last_frames: dict[str, np.ndarray] | None = None
         self._steps = 0
         image = spaces.Box(0, 255, (image_size, image_size, 3), dtype=np.uint8)
         obs = {
@@ -98,10 +99,15 @@ class MetaworldCamerasEnv(gym.Env):
         return frames
 
     def render(self) -> np.ndarray:
-        return self.render_cameras()[self.cameras[0]]
+        """The first camera's view of the current state (the frame `lerobot-eval` writes into its videos)."""
+        if self._last_frames is None:
+            self._last_frames = self.render_cameras()
+        # The scene has not moved since the last observation was rendered: reuse it instead of drawing it again.
+        return self._last_frames[self.cameras[0]]
 
     def _observation(self, raw_obs: np.ndarray) -> dict[str, Any]:
-        obs = {"pixels": self.render_cameras(), "agent_pos": raw_obs[:4].astype(np.float64)}
+        self._last_frames = self.render_cameras()
+        obs = {"pixels": self._last_frames, "agent_pos": raw_obs[:4].astype(np.float64)}
         if self.environment_state:
             obs["environment_state"] = raw_obs.astype(np.float64)
         return obs

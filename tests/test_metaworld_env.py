@@ -26,6 +26,9 @@ def test_expert_succeeds_and_every_camera_renders():
         if success or truncated:
             break
     assert success and info["is_success"]
+    # render() (what lerobot-eval writes into its videos) shows the state of the last observation
+    np.testing.assert_array_equal(env.render(), obs["pixels"]["corner2"])
+    np.testing.assert_array_equal(env.render(), env.render_cameras()["corner2"])
     env.close()
 
 
