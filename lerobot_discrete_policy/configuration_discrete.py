@@ -10,9 +10,11 @@ from lerobot.configs.types import FeatureType
 from lerobot.optim import AdamWConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
+from .checkpoints import CHECKPOINT_FORMAT
 from .schedulers import DiscreteTwoStageSchedulerConfig
 
 TRAINING_STAGES = ("both", "vqvae", "diffusion")
+UNSEEN_INSTRUCTION_MODES = ("warn", "error")
 VISION_BACKBONES = (
     "efficientnet_b0",
     "efficientnet_b1",
@@ -57,6 +59,8 @@ class DiscreteConfig(PreTrainedConfig):
         n_heads: Attention heads of the VQ-VAE transformers.
         dim_feedforward: Feed-forward width of the transformer layers.
         dropout: Dropout in the transformer layers.
+        unseen_instruction: What inference does with an instruction that was not among the training dataset's
+            tasks: `warn` (log it once and act on its embedding, e.g. for composed instructions) or `error`.
 
     Action VQ-VAE (stage 1):
         n_encoder_layers: Layers of the transformer encoder `E(a, m)` (paper: 4).
@@ -100,6 +104,10 @@ class DiscreteConfig(PreTrainedConfig):
         optimizer_grad_clip_norm: Gradient clipping norm.
         scheduler_warmup_steps: Linear warm-up at the start of each stage; stage 1 then stays constant, stage 2
             decays with a cosine.
+
+    Checkpoints:
+        checkpoint_format: Layout version of this plugin's checkpoints, written into every config.json; a config
+            or weights file of another version is refused at load. Not a setting: leave it at its default.
     """
 
     n_obs_steps: int = 1
@@ -128,6 +136,7 @@ class DiscreteConfig(PreTrainedConfig):
     n_heads: int = 8
     dim_feedforward: int = 2048
     dropout: float = 0.1
+    unseen_instruction: str = "warn"
 
     # Action VQ-VAE.
     n_encoder_layers: int = 4
@@ -162,9 +171,19 @@ class DiscreteConfig(PreTrainedConfig):
     optimizer_weight_decay: float = 1e-4
     optimizer_grad_clip_norm: float = 10.0
     scheduler_warmup_steps: int = 500
+    checkpoint_format: int = CHECKPOINT_FORMAT
 
     def __post_init__(self):
         super().__post_init__()
+        if self.checkpoint_format != CHECKPOINT_FORMAT:
+            raise ValueError(
+                f"checkpoint_format={self.checkpoint_format}: this config was written by an incompatible version "
+                f"of lerobot_policy_discrete; this version reads checkpoint_format={CHECKPOINT_FORMAT}."
+            )
+        if self.unseen_instruction not in UNSEEN_INSTRUCTION_MODES:
+            raise ValueError(
+                f"unseen_instruction={self.unseen_instruction!r} must be one of {UNSEEN_INSTRUCTION_MODES}."
+            )
         if not 1 <= self.n_action_steps <= self.chunk_size:
             raise ValueError(
                 f"n_action_steps={self.n_action_steps} must be in [1, chunk_size={self.chunk_size}]: the policy "

@@ -55,3 +55,34 @@ def write_dataset(
     (partial / COMPLETE_MARKER).touch()
     partial.rename(root)
     return root
+
+
+def refuse_non_finite(meta: Any, keys: Iterable[str]) -> None:
+    """Raises ValueError naming the key and episodes when a dataset's `keys` hold NaN/Inf values.
+
+    `meta` is a `LeRobotDatasetMetadata`. Its aggregate stats are non-finite exactly when some frame is; the
+    per-episode stats LeRobot stores under `meta/episodes/` then tell which episodes.
+    """
+    import numpy as np
+    import pandas as pd
+
+    stats = meta.stats or {}
+    bad_keys = [
+        k for k in keys if k in stats and not all(np.isfinite(np.asarray(stats[k][s])).all() for s in ("min", "max"))
+    ]
+    if not bad_keys:
+        return
+    episodes: dict[str, list[int]] = {}
+    files = sorted(Path(meta.root, "meta", "episodes").glob("**/*.parquet"))
+    if files:
+        table = pd.concat([pd.read_parquet(f) for f in files])
+        for k in bad_keys:
+            cols = [c for c in (f"stats/{k}/min", f"stats/{k}/max") if c in table]
+            finite = table[cols].apply(lambda row: all(np.isfinite(np.asarray(v)).all() for v in row), axis=1)
+            episodes[k] = sorted(int(e) for e in table.loc[~finite, "episode_index"])
+    detail = "; ".join(f"'{k}' in episodes {episodes.get(k, 'unknown')}" for k in bad_keys)
+    raise ValueError(
+        f"Dataset {meta.repo_id} ({meta.root}) holds NaN/Inf values: {detail}. Training on them would make the "
+        "normalization stats and every loss NaN; drop or fix those episodes (e.g. lerobot-edit-dataset "
+        "--operation.type=delete_episodes) first."
+    )

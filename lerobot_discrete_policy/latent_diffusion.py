@@ -18,6 +18,7 @@ from lerobot.policies.diffusion.modeling_diffusion import (
 from torch import Tensor, nn
 
 from .configuration_discrete import DiscreteConfig
+from .distributed import all_reduce_sum_
 
 
 class LatentUnet1d(nn.Module):
@@ -134,12 +135,18 @@ class LatentDiffusion(nn.Module):
 
     @torch.no_grad()
     def fit_latent_stats(self, z_e: Tensor) -> None:
-        """Fixes the standardization from a batch of target latents (B, n_latent, latent_dim), once."""
+        """Fixes the standardization from a batch of target latents (B, n_latent, latent_dim), once.
+
+        Per-dimension mean, one scalar std over all centred entries; under DDP both over the global batch.
+        """
         if bool(self.latent_stats_ready):
             return
         flat = z_e.reshape(-1, z_e.shape[-1])
-        self.latent_mean.copy_(flat.mean(0))
-        self.latent_std.copy_((flat - flat.mean(0)).std().clamp(min=1e-3))
+        n = all_reduce_sum_(torch.tensor(float(flat.shape[0]), device=flat.device))
+        mean = all_reduce_sum_(flat.sum(0)) / n
+        sq = all_reduce_sum_((flat - mean).pow(2).sum())
+        self.latent_mean.copy_(mean)
+        self.latent_std.copy_((sq / (n * flat.shape[1] - 1)).sqrt().clamp(min=1e-3))
         self.latent_stats_ready.fill_(True)
 
     def loss(self, z_e: Tensor, global_cond: Tensor) -> Tensor:

@@ -7,16 +7,26 @@ Inference: noise -> DDIM -> snap every token to its nearest code -> decode.
 
 from __future__ import annotations
 
+import logging
 from collections import deque
+from pathlib import Path
+from typing import Any
 
 import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.utils.constants import ACTION, OBS_LANGUAGE_ATTENTION_MASK, OBS_LANGUAGE_TOKENS, OBS_STATE
+from lerobot.utils.constants import (
+    ACTION,
+    OBS_ENV_STATE,
+    OBS_LANGUAGE_ATTENTION_MASK,
+    OBS_LANGUAGE_TOKENS,
+    OBS_STATE,
+)
 from lerobot.utils.device_utils import resolve_safetensors_device
-from safetensors.torch import load_model as load_model_as_safetensor
 from torch import Tensor, nn
 
+from .checkpoints import check_config_format, load_weights, save_weights
 from .configuration_discrete import DiscreteConfig
+from .datasets import refuse_non_finite
 from .language_encoder import LanguageEncoder
 from .latent_diffusion import LatentDiffusion
 from .observation_encoder import ObservationEncoder, ObservationTokens
@@ -30,10 +40,18 @@ class DiscretePolicy(PreTrainedPolicy):
     config_class = DiscreteConfig
     name = "discrete"
 
-    def __init__(self, config: DiscreteConfig, **kwargs):
+    def __init__(self, config: DiscreteConfig, dataset_meta: Any | None = None, **kwargs):
+        """`dataset_meta` (a `LeRobotDatasetMetadata`, given by lerobot-train) is checked for NaN/Inf actions and
+        states before any training step, and supplies the training instructions."""
         super().__init__(config)
         config.validate_features()
         self.config = config
+        # Instructions of the training dataset(s), saved in the weights' header; inference flags any other.
+        self.training_instructions: set[str] = set()
+        self._reported_instructions: set[str] = set()
+        if dataset_meta is not None:
+            refuse_non_finite(dataset_meta, (ACTION, OBS_STATE, OBS_ENV_STATE))
+            self.training_instructions |= set(dataset_meta.tasks.index)
 
         self.language_encoder = LanguageEncoder(config.text_encoder_name) if config.use_language else None
         text_dim = self.language_encoder.embed_dim if self.language_encoder is not None else None
@@ -130,8 +148,21 @@ class DiscretePolicy(PreTrainedPolicy):
             torch.manual_seed(int(self.rng_seed) + 1_000_003 * int(self.optim_step) + 7919 * rank)
             return self._stage_loss(batch)
 
+    @staticmethod
+    def _refuse_non_finite_batch(batch: dict[str, Any]) -> None:
+        """A NaN/Inf action or state would turn every weight NaN at the next step: stop, naming where it came from."""
+        for key in (ACTION, OBS_STATE, OBS_ENV_STATE):
+            value = batch.get(key)
+            if value is None:
+                continue
+            bad = ~torch.isfinite(value.flatten(1)).all(dim=1)
+            if bad.any():
+                where = {k: batch[k][bad].tolist() for k in ("episode_index", "index") if k in batch}
+                raise ValueError(f"Non-finite (NaN/Inf) '{key}' in the training batch at {where or 'unknown frames'}.")
+
     def _stage_loss(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         self.train(self.training)  # re-apply the stage's module modes
+        self._refuse_non_finite_batch(batch)
         stage = self.stage
         actions, state = batch[ACTION], batch.get(OBS_STATE)
         text = self._text_embedding(batch)
@@ -175,11 +206,28 @@ class DiscretePolicy(PreTrainedPolicy):
 
         `noise` (B, n_latent, latent_dim) fixes the initial Gaussian sample.
         """
+        self._check_instructions(batch.get("task"))
         text = self._text_embedding(batch)
         obs, cond = self._encode_observation(batch, text)
         z_h = self.latent_diffusion.sample(cond, noise)
         z_e = self.vqvae.quantizer.snap(z_h)
         return self.vqvae.decoder(z_e, obs.tokens)
+
+    def _check_instructions(self, tasks: list[str] | str | None) -> None:
+        """Reports (config.unseen_instruction = warn, once each) or refuses instructions absent from training."""
+        if not self.config.use_language or tasks is None or not self.training_instructions:
+            return
+        for task in [tasks] if isinstance(tasks, str) else tasks:
+            if task in self.training_instructions or task in self._reported_instructions:
+                continue
+            message = (
+                f"Instruction {task!r} was not among the {len(self.training_instructions)} training instructions "
+                f"{sorted(self.training_instructions)}"
+            )
+            if self.config.unseen_instruction == "error":
+                raise ValueError(message + " (--policy.unseen_instruction=error).")
+            logging.warning(message + "; acting on its text embedding.")
+            self._reported_instructions.add(task)
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
@@ -191,15 +239,28 @@ class DiscretePolicy(PreTrainedPolicy):
 
     # Loading --------------------------------------------------------------------------------------------------
 
+    def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
+        """config.json, then `model.safetensors` with format, digest and training instructions in its header."""
+        self.config._save_pretrained(save_directory)
+        save_weights(
+            self.state_dict() if state_dict is None else state_dict,
+            Path(save_directory) / "model.safetensors",
+            sorted(self.training_instructions),
+        )
+
     @classmethod
     def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
-        """LeRobot only logs missing/unexpected keys; a partially loaded policy acts blind, so refuse it."""
-        missing, unexpected = load_model_as_safetensor(
-            model, model_file, strict=False, device=resolve_safetensors_device(map_location)
-        )
+        """Verified loading: a config.json or weights of another plugin version, truncated or tampered weights,
+        and missing/unexpected keys are refused (LeRobot only logs the latter; a partial policy acts blind)."""
+        config_file = Path(model_file).with_name("config.json")
+        if config_file.is_file():
+            check_config_format(config_file)
+        state_dict, instructions = load_weights(model_file, device=str(resolve_safetensors_device(map_location)))
+        missing, unexpected = model.load_state_dict(state_dict, strict=False)
         if missing or unexpected:
             raise ValueError(
                 f"Checkpoint {model_file} does not match this DiscretePolicy configuration: "
                 f"missing keys {sorted(missing)}; unexpected keys {sorted(unexpected)}."
             )
+        model.training_instructions |= set(instructions)
         return model

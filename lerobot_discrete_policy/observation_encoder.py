@@ -33,7 +33,10 @@ def resize_images(images: Tensor, size: tuple[int, int]) -> Tensor:
 def _require(batch: dict[str, Tensor], key: str) -> Tensor:
     if key not in batch:
         given = sorted(k for k in batch if k.startswith("observation."))
-        raise KeyError(f"Input '{key}' the policy was configured with is missing from the batch; it has {given}.")
+        where = f" (episodes {batch['episode_index'].tolist()})" if "episode_index" in batch else ""
+        raise KeyError(
+            f"Input '{key}' the policy was configured with is missing from the batch{where}; it has {given}."
+        )
     return batch[key]
 
 
@@ -168,6 +171,13 @@ class ObservationEncoder(nn.Module):
             img = _require(batch, key)
             if self.config.resize_images_to is not None:
                 img = resize_images(img, tuple(self.config.resize_images_to))
+            elif tuple(img.shape[1:]) != tuple(self.config.image_features[key].shape):
+                # Another size would silently change the number of image tokens the decoder was trained on.
+                raise ValueError(
+                    f"Camera '{key}' gives images of shape {tuple(img.shape[1:])}, but the policy was trained on "
+                    f"{tuple(self.config.image_features[key].shape)}. Render at the training size, or train with "
+                    "--policy.resize_images_to='[H, W]' so every input is resized."
+                )
             images.append(img)
         return torch.stack(images)
 

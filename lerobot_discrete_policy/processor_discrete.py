@@ -25,7 +25,7 @@ from .configuration_discrete import DiscreteConfig
 
 @ProcessorStepRegistry.register(name="discrete_require_task")
 class RequireTaskProcessorStep(ComplementaryDataProcessorStep):
-    """Fails with a clear message when a language-conditioned policy receives no instruction (`task`)."""
+    """Fails with a clear message when a language-conditioned policy receives no or an empty instruction (`task`)."""
 
     def complementary_data(self, complementary_data: dict[str, Any]) -> dict[str, Any]:
         task = complementary_data.get("task")
@@ -34,6 +34,20 @@ class RequireTaskProcessorStep(ComplementaryDataProcessorStep):
                 "Discrete Policy is language-conditioned (use_language=True) but the batch has no 'task' "
                 "instruction. Datasets provide it per frame; envs must give `task_description`. To train without "
                 "language, set --policy.use_language=false."
+            )
+        tasks = [task] if isinstance(task, str) else list(task)
+        empty = [i for i, t in enumerate(tasks) if not str(t).strip()]
+        if empty:
+            episodes = complementary_data.get("episode_index")
+            if episodes is not None:
+                episodes = torch.as_tensor(episodes).reshape(-1).tolist()
+                where = f"episodes {[episodes[i] for i in empty if i < len(episodes)]}"
+            else:
+                where = f"batch rows {empty}"
+            raise ValueError(
+                f"Empty instruction ('task') at {where}: a language-conditioned policy needs a non-empty one. Give "
+                "every episode its instruction (lerobot-edit-dataset --operation.type=modify_tasks), or train with "
+                "--policy.use_language=false."
             )
         return complementary_data
 

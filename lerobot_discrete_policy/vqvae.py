@@ -13,6 +13,7 @@ import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
 
 from .configuration_discrete import DiscreteConfig
+from .distributed import all_reduce_sum_, broadcast_from_rank0_
 
 
 def _transformer_layer_kwargs(config: DiscreteConfig) -> dict:
@@ -63,18 +64,23 @@ class VectorQuantizer(nn.Module):
     def _maintain_codebook(self, z: Tensor, indices: Tensor) -> None:
         flat = z.detach().reshape(-1, z.shape[-1])
         codes = self.codebook.weight
+        # Under DDP every rank keeps the same codebook: usage is counted over the global batch (so all ranks
+        # restart the same codes) and the new code vectors are rank 0's picks.
         if not bool(self.initialized):
             pick = torch.randint(0, flat.shape[0], (codes.shape[0],), device=flat.device)
             codes.copy_(flat[pick] + 1e-3 * flat.std() * torch.randn_like(codes))
+            broadcast_from_rank0_(codes)
             self.initialized.fill_(True)
             return
         counts = torch.bincount(indices.flatten(), minlength=codes.shape[0]).to(self.ema_usage.dtype)
+        all_reduce_sum_(counts)
         self.ema_usage.mul_(self.usage_decay).add_(counts, alpha=1 - self.usage_decay)
         dead = self.ema_usage < self.dead_code_threshold
         n_dead = int(dead.sum())
         if n_dead:
             pick = torch.randint(0, flat.shape[0], (n_dead,), device=flat.device)
             codes[dead] = flat[pick]
+            broadcast_from_rank0_(codes)
             self.ema_usage[dead] = 1.0
 
     def nearest_code(self, z: Tensor) -> Tensor:

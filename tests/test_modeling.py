@@ -1,11 +1,12 @@
 import pytest
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_file
 
 from lerobot_discrete_policy import DiscretePolicy
+from lerobot_discrete_policy.checkpoints import save_weights
 from lerobot_discrete_policy.schedulers import DiscreteTwoStageSchedulerConfig
 
-from conftest import make_batch, make_tiny_config
+from conftest import TASKS, make_batch, make_tiny_config
 
 
 @pytest.mark.parametrize("n_cameras, dim", [(1, 4), (2, 7), (4, 14)])
@@ -106,7 +107,7 @@ def test_checkpoint_with_missing_or_unexpected_keys_is_refused(text_encoder_path
     weights = load_file(tmp_path / "model.safetensors")
     weights.pop("vqvae.quantizer.codebook.weight")
     weights["extra.weight"] = torch.zeros(1)
-    save_file(weights, tmp_path / "model.safetensors")
+    save_weights(weights, tmp_path / "model.safetensors", [])
     with pytest.raises(ValueError, match=r"missing keys \['vqvae.quantizer.codebook.weight'\].*extra.weight"):
         DiscretePolicy.from_pretrained(tmp_path)
 
@@ -135,3 +136,29 @@ def test_param_groups_carry_their_stage_and_learning_rate(text_encoder_path):
     assert [(g["stage"], g.get("lr")) for g in groups] == [(1, None), (1, 1e-3), (2, 5e-3)]
     n_params = sum(len(g["params"]) for g in groups)
     assert n_params == len(list(policy.parameters()))  # every parameter in exactly one group
+
+
+def test_non_finite_training_batch_is_refused_naming_the_frames(text_encoder_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"])
+    batch = make_batch(cfg, text_encoder_path)
+    batch["episode_index"], batch["index"] = torch.tensor([0, 4, 9]), torch.tensor([1, 50, 99])
+    batch["observation.state"][1, 2] = float("nan")
+    with pytest.raises(ValueError, match=r"'observation.state'.*\{'episode_index': \[4\], 'index': \[50\]\}"):
+        DiscretePolicy(cfg).forward(batch)
+
+
+def test_unseen_instruction_is_reported_once_or_refused(text_encoder_path, caplog):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"])
+    policy = DiscretePolicy(cfg).eval()
+    policy.training_instructions = {TASKS[0]}
+    batch = make_batch(cfg, text_encoder_path, batch_size=2)  # rows: TASKS[0], TASKS[1]
+    batch["task"] = [TASKS[0], TASKS[1]]
+    with caplog.at_level("WARNING"):
+        policy.predict_action_chunk(batch)
+        policy.predict_action_chunk(batch)
+    warned = [r for r in caplog.records if "was not among the 1 training instructions" in r.message]
+    assert len(warned) == 1 and TASKS[1] in warned[0].message
+    strict = DiscretePolicy(make_tiny_config(text_encoder_path, ["observation.image"], unseen_instruction="error"))
+    strict.training_instructions = {TASKS[0]}
+    with pytest.raises(ValueError, match="unseen_instruction=error"):
+        strict.eval().predict_action_chunk(batch)

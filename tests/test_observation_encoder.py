@@ -50,3 +50,25 @@ def test_missing_camera_is_named(text_encoder_path):
     batch = {"observation.images.left": torch.rand(1, 3, 32, 32), "observation.state": torch.randn(1, 4)}
     with pytest.raises(KeyError, match="observation.images.right"):
         enc(batch, torch.randn(1, 10))
+
+
+def test_missing_camera_names_the_episodes(text_encoder_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.images.left", "observation.images.right"])
+    enc = ObservationEncoder(cfg, text_embed_dim=10)
+    batch = {
+        "observation.images.left": torch.rand(2, 3, 32, 32),
+        "observation.state": torch.randn(2, 4),
+        "episode_index": torch.tensor([3, 7]),
+    }
+    with pytest.raises(KeyError, match=r"observation.images.right.*episodes \[3, 7\]"):
+        enc(batch, torch.randn(2, 10))
+
+
+def test_image_size_other_than_training_is_refused_or_resized(text_encoder_path):
+    batch = {"observation.image": torch.rand(1, 3, 48, 48), "observation.state": torch.randn(1, 4)}
+    fixed = make_tiny_config(text_encoder_path, ["observation.image"], resize_images_to=None)
+    with pytest.raises(ValueError, match=r"'observation.image' gives images of shape \(3, 48, 48\).*\(3, 32, 32\)"):
+        ObservationEncoder(fixed, text_embed_dim=10)(batch, torch.randn(1, 10))
+    resized = make_tiny_config(text_encoder_path, ["observation.image"], resize_images_to=[32, 32])
+    out = ObservationEncoder(resized, text_embed_dim=10)(batch, torch.randn(1, 10))
+    assert out.tokens.shape[1] == 2 + 1  # as many image tokens as at the 32x32 training size

@@ -50,3 +50,12 @@ def test_no_tokenizer_without_language(text_encoder_path):
     sample = _sample()
     del sample["task"]
     assert "observation.language.tokens" not in pre(sample)
+
+
+@pytest.mark.parametrize("task", ["", "   "])
+def test_empty_instruction_is_refused_naming_the_episode(text_encoder_path, task):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"])
+    pre, _ = make_discrete_pre_post_processors(cfg, STATS)
+    sample = {**_sample(), "task": task, "episode_index": torch.tensor(5)}
+    with pytest.raises(ValueError, match=r"Empty instruction \('task'\) at episodes \[5\]"):
+        pre(sample)
