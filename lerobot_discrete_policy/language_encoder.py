@@ -48,12 +48,12 @@ class LanguageEncoder(nn.Module):
         """(B, L) token ids and mask -> (B, embed_dim) pooled embeddings (no gradient)."""
         mask = attention_mask.bool()
         keys = [row[m].cpu().numpy().tobytes() for row, m in zip(tokens, mask, strict=True)]
-        missing = [i for i, k in enumerate(keys) if k not in self._cache]
-        if missing:
-            idx = torch.tensor(missing, device=tokens.device)
-            out = self.text_model(input_ids=tokens[idx], attention_mask=attention_mask[idx]).last_hidden_state
-            m = mask[idx].unsqueeze(-1).to(out.dtype)
-            pooled = (out * m).sum(1) / m.sum(1).clamp(min=1.0)
-            for j, i in enumerate(missing):
-                self._cache[keys[i]] = pooled[j]
+        for i, k in enumerate(keys):
+            if k in self._cache:
+                continue
+            # One instruction per forward: its embedding must not depend on which other rows shared the batch
+            # (batched matmuls differ in the last bits), or a resumed run would not replay the uninterrupted one.
+            out = self.text_model(input_ids=tokens[i : i + 1], attention_mask=attention_mask[i : i + 1])
+            m = mask[i : i + 1].unsqueeze(-1).to(out.last_hidden_state.dtype)
+            self._cache[k] = ((out.last_hidden_state * m).sum(1) / m.sum(1).clamp(min=1.0))[0]
         return torch.stack([self._cache[k] for k in keys])

@@ -38,10 +38,16 @@ def dataset(tmp_path_factory) -> Path:
     return build_synthetic_dataset(tmp_path_factory.mktemp("data") / "ds", CAMERAS, n_episodes=4)
 
 
+# `accelerate launch` with two processes; `--multi_gpu` selects its torchrun launcher, which on a machine without
+# GPUs runs the ranks on CPU with gloo (lerobot-train passes cpu=True for --policy.device=cpu).
+TWO_PROCESSES = ["accelerate", "launch", "--multi_gpu", "--num_processes=2", "--num_machines=1",
+                 "--mixed_precision=no", "--dynamo_backend=no", str(Path(sys.executable).parent / "lerobot-train")]
+
+
 def train(out: Path, dataset: Path, text_encoder: str, steps: int, vqvae_steps: int, extra=(),
-          repo_id: str = "local/synthetic") -> str:
+          repo_id: str = "local/synthetic", launcher=("lerobot-train",)) -> str:
     return run(
-        ["lerobot-train", *tiny_cli_flags(text_encoder, vqvae_steps),
+        [*launcher, *tiny_cli_flags(text_encoder, vqvae_steps),
          f"--dataset.repo_id={repo_id}", f"--dataset.root={dataset}", f"--steps={steps}", "--batch_size=4",
          "--save_freq=2", "--log_freq=1", f"--output_dir={out}", "--num_workers=0", "--wandb.enable=false",
          "--seed=3", *extra]
@@ -124,13 +130,17 @@ def test_hub_push_then_lerobot_eval_on_metaworld(tmp_path, text_encoder_path):
     assert info["overall"]["n_episodes"] == 1 and "pc_success" in info["overall"]
 
 
-def test_lerobot_eval_on_the_plugin_multi_camera_env(tmp_path, text_encoder_path):
-    """A policy trained on the two-camera layout runs under `lerobot-eval --env.type=metaworld_cameras`."""
+def test_two_processes_train_both_stages_then_lerobot_eval_on_the_plugin_env(tmp_path, text_encoder_path):
+    """`accelerate launch --num_processes 2 lerobot-train` on the two-camera MetaWorld layout runs both stages; its
+    checkpoint loads and runs under `lerobot-eval --env.type=metaworld_cameras` (async vector envs)."""
     from lerobot_discrete_policy.metaworld_demos import generate
 
     data = tmp_path / "mw"
     generate(["reach-v3", "drawer-close-v3"], 2, data, image_size=32, layout="cameras", cameras=["corner2", "corner3"])
-    train(tmp_path / "train", data, text_encoder_path, steps=2, vqvae_steps=1, repo_id="local/metaworld")
+    log = train(tmp_path / "train", data, text_encoder_path, steps=4, vqvae_steps=2, repo_id="local/metaworld",
+                launcher=TWO_PROCESSES)
+    assert "Effective batch size: 4 x 2 = 8" in log
+    assert re.search(r"step:2 .*stage:1\.000", log) and re.search(r"step:3 .*stage:2\.000", log)
     out = tmp_path / "eval"
     run(["lerobot-eval", f"--policy.path={tmp_path / 'train/checkpoints/last/pretrained_model'}",
          "--env.type=metaworld_cameras", "--env.task=reach-v3,drawer-close-v3", "--env.cameras=[corner2,corner3]",
