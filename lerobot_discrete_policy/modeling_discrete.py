@@ -7,6 +7,7 @@ Inference: noise -> DDIM -> snap every token to its nearest code -> decode.
 
 from __future__ import annotations
 
+import json
 import logging
 from collections import deque
 from pathlib import Path
@@ -97,9 +98,17 @@ class DiscretePolicy(PreTrainedPolicy):
 
     def update(self) -> None:
         """Called by lerobot-train after each optimizer step."""
-        if self.stage == 1:
+        was_stage_1 = self.stage == 1
+        if was_stage_1:
             self.vqvae_steps_done += 1
         self.optim_step += 1
+        if was_stage_1 and self.stage == 2:
+            h = self.vqvae.quantizer.health()
+            logging.info(
+                "End of stage 1 (step %d): %d of %d codes in use, perplexity %.1f (histogram: codebook_health.json "
+                "next to each checkpoint's weights).",
+                int(self.optim_step), h["codes_in_use"], h["codebook_size"], h["perplexity"],
+            )
 
     def get_optim_params(self) -> list[dict]:
         """Param groups tagged with their training stage for the `discrete_two_stage` LR schedule."""
@@ -240,8 +249,12 @@ class DiscretePolicy(PreTrainedPolicy):
     # Loading --------------------------------------------------------------------------------------------------
 
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
-        """config.json, then `model.safetensors` with format, digest and training instructions in its header."""
+        """config.json, codebook_health.json (`VectorQuantizer.health()`), then `model.safetensors` with format,
+        digest and training instructions in its header."""
         self.config._save_pretrained(save_directory)
+        health = {"optim_step": int(self.optim_step), "vqvae_steps_done": int(self.vqvae_steps_done),
+                  **self.vqvae.quantizer.health()}
+        (Path(save_directory) / "codebook_health.json").write_text(json.dumps(health, indent=1))
         save_weights(
             self.state_dict() if state_dict is None else state_dict,
             Path(save_directory) / "model.safetensors",

@@ -59,9 +59,12 @@ class VectorQuantizer(nn.Module):
         self.register_buffer("initialized", torch.tensor(not data_init))
         # Moving average of how often each code is picked per batch; starts at 1 so new codes get a grace period.
         self.register_buffer("ema_usage", torch.ones(codebook_size))
+        # The same picks, summed with decay and no grace period: what `health()` reports.
+        self.register_buffer("recent_picks", torch.zeros(codebook_size))
 
     @torch.no_grad()
-    def _maintain_codebook(self, z: Tensor, indices: Tensor) -> None:
+    def _track_and_maintain(self, z: Tensor) -> None:
+        """Counts the codes this training batch picks; data init and dead-code restarts when enabled."""
         flat = z.detach().reshape(-1, z.shape[-1])
         codes = self.codebook.weight
         # Under DDP every rank keeps the same codebook: usage is counted over the global batch (so all ranks
@@ -72,8 +75,11 @@ class VectorQuantizer(nn.Module):
             broadcast_from_rank0_(codes)
             self.initialized.fill_(True)
             return
-        counts = torch.bincount(indices.flatten(), minlength=codes.shape[0]).to(self.ema_usage.dtype)
+        counts = torch.bincount(self.nearest_code(flat), minlength=codes.shape[0]).to(self.ema_usage.dtype)
         all_reduce_sum_(counts)
+        self.recent_picks.mul_(self.usage_decay).add_(counts)
+        if self.dead_code_threshold <= 0:
+            return
         self.ema_usage.mul_(self.usage_decay).add_(counts, alpha=1 - self.usage_decay)
         dead = self.ema_usage < self.dead_code_threshold
         n_dead = int(dead.sum())
@@ -82,6 +88,19 @@ class VectorQuantizer(nn.Module):
             codes[dead] = flat[pick]
             broadcast_from_rank0_(codes)
             self.ema_usage[dead] = 1.0
+
+    def health(self) -> dict:
+        """Codebook health over the recent training batches (pick counts decayed by `usage_decay` per batch, i.e.
+        a window of ~100 batches): codes picked at least once, perplexity of the pick distribution, histogram."""
+        picks = self.recent_picks.detach().cpu()
+        total = float(picks.sum())
+        probs = picks[picks > 0] / total if total > 0 else picks[:0]
+        return {
+            "codebook_size": int(picks.numel()),
+            "codes_in_use": int((picks >= 1).sum()),
+            "perplexity": float((-(probs * probs.log()).sum()).exp()) if total > 0 else 0.0,
+            "recent_picks": [round(float(v), 3) for v in picks],
+        }
 
     def nearest_code(self, z: Tensor) -> Tensor:
         """z: (..., f) -> (...) index of the nearest code (squared Euclidean distance)."""
@@ -95,8 +114,8 @@ class VectorQuantizer(nn.Module):
         return self.codebook(self.nearest_code(z))
 
     def forward(self, z: Tensor) -> QuantizerOutput:
-        if self.training and (self.data_init or self.dead_code_threshold > 0):
-            self._maintain_codebook(z, self.nearest_code(z.detach()))
+        if self.training:
+            self._track_and_maintain(z)
         indices = self.nearest_code(z)
         z_e = self.codebook(indices)
         codebook_loss = F.mse_loss(z_e, z.detach())

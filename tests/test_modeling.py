@@ -1,3 +1,4 @@
+import json
 import pytest
 import torch
 from safetensors.torch import load_file
@@ -162,3 +163,19 @@ def test_unseen_instruction_is_reported_once_or_refused(text_encoder_path, caplo
     strict.training_instructions = {TASKS[0]}
     with pytest.raises(ValueError, match="unseen_instruction=error"):
         strict.eval().predict_action_chunk(batch)
+
+
+def test_codebook_health_is_logged_at_the_end_of_stage_1_and_saved(text_encoder_path, tmp_path, caplog):
+    policy = DiscretePolicy(make_tiny_config(text_encoder_path, ["observation.image"], vqvae_steps=2)).train()
+    batch = make_batch(policy.config, text_encoder_path, batch_size=4)
+    with caplog.at_level("INFO"):
+        for _ in range(3):
+            policy.forward(batch)
+            policy.update()
+    ended = [r.message for r in caplog.records if r.message.startswith("End of stage 1 (step 2)")]
+    assert len(ended) == 1
+    policy.save_pretrained(tmp_path)
+    health = json.loads((tmp_path / "codebook_health.json").read_text())
+    assert health["vqvae_steps_done"] == 2 and health["codebook_size"] == policy.config.codebook_size
+    assert f"{health['codes_in_use']} of {health['codebook_size']} codes in use" in ended[0]
+    assert 1 <= health["codes_in_use"] <= 4 * policy.config.n_latent  # one batch's latents picked them

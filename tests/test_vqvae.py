@@ -1,3 +1,4 @@
+import pytest
 import torch
 
 from lerobot_discrete_policy.vqvae import ActionVQVAE, QuantizerOutput, VectorQuantizer, vq_loss
@@ -88,3 +89,19 @@ def test_without_remedies_the_codebook_is_left_alone():
     before = q.codebook.weight.clone()
     q(torch.randn(2, 5, 4))
     assert torch.equal(before, q.codebook.weight)
+
+
+def test_health_counts_the_codes_training_batches_pick():
+    q = VectorQuantizer(codebook_size=8, latent_dim=2, data_init=False, dead_code_threshold=0.0).train()
+    with torch.no_grad():
+        q.codebook.weight.copy_(torch.arange(16.0).view(8, 2))
+    z = torch.cat([q.codebook.weight[2].expand(30, 2), q.codebook.weight[5].expand(10, 2)]).detach()
+    for _ in range(5):
+        q(z.unsqueeze(0) + 0.01)
+    h = q.health()
+    assert h["codebook_size"] == 8 and h["codes_in_use"] == 2
+    assert [i for i, v in enumerate(h["recent_picks"]) if v > 0] == [2, 5]
+    p = torch.tensor([0.75, 0.25])
+    assert h["perplexity"] == pytest.approx(float(torch.exp(-(p * p.log()).sum())), rel=1e-4)
+    q.eval()(z.unsqueeze(0))  # inference does not count
+    assert q.health() == h
