@@ -39,7 +39,9 @@ class MetaworldCamerasEnv(gym.Env):
         image_size: int = 64,
         environment_state: bool = True,
         episode_length: int = 500,
+        instruction: str | None = None,
     ):
+        """`instruction` replaces the task's own MetaWorld instruction as `task_description` (skill composition)."""
         from lerobot.envs.metaworld import TASK_DESCRIPTIONS
 
         super().__init__()
@@ -49,7 +51,7 @@ class MetaworldCamerasEnv(gym.Env):
         if task not in TASK_DESCRIPTIONS:
             raise ValueError(f"Unknown MetaWorld task {task!r} (expected a -v3 task such as 'reach-v3').")
         self.task = task
-        self.task_description = TASK_DESCRIPTIONS[task]
+        self.task_description = instruction if instruction is not None else TASK_DESCRIPTIONS[task]
         self.cameras = tuple(cameras)
         self.image_size = image_size
         self.environment_state = environment_state
@@ -161,6 +163,8 @@ class MetaworldCamerasEnvConfig(EnvConfig):
         cameras: Fixed cameras, each becoming `observation.images.<camera>`.
         image_size: Square render size of every camera.
         environment_state: Also give the 39-D MetaWorld state as `observation.environment_state`.
+        instruction: Give the policy this instruction instead of each task's own (e.g. one composed from two
+            training instructions); success is still the scene's task.
     """
 
     task: str | None = None
@@ -169,6 +173,7 @@ class MetaworldCamerasEnvConfig(EnvConfig):
     cameras: list[str] = field(default_factory=lambda: ["corner2", "corner3"])
     image_size: int = 64
     environment_state: bool = True
+    instruction: str | None = None
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
@@ -191,6 +196,7 @@ class MetaworldCamerasEnvConfig(EnvConfig):
             "image_size": self.image_size,
             "environment_state": self.environment_state,
             "episode_length": self.episode_length,
+            "instruction": self.instruction,
         }
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False) -> dict[str, dict[int, gym.vector.VectorEnv]]:

@@ -77,3 +77,14 @@ def test_unknown_camera_or_task_is_refused():
         MetaworldCamerasEnv("reach-v3", ("nope",))
     with pytest.raises(ValueError, match="reach-v9"):
         MetaworldCamerasEnv("reach-v9")
+
+
+def test_instruction_override_for_skill_composition():
+    cfg = MetaworldCamerasEnvConfig(task="reach-v3,drawer-close-v3", cameras=["corner2"], image_size=32,
+                                    instruction="Reach a goal position and then push and close a drawer")
+    envs = cfg.create_envs(n_envs=1)
+    for group in envs.values():
+        vec = group[0]
+        assert list(vec.call("task_description")) == ["Reach a goal position and then push and close a drawer"]
+        vec.close()
+    assert MetaworldCamerasEnv("drawer-close-v3").task_description == "Push and close a drawer"
