@@ -12,11 +12,17 @@ present, is a complete checkpoint; re-points it with `repair_last_checkpoint` if
 removing and re-creating the link; and resumes with `--resume=true`, checking that the resumed run starts right
 after the last checkpoint. At the end the killed run's final weights must equal the reference's bit for bit.
 Exit status 0 means all of that held.
+
+Keep the run inside its first epoch (steps x batch_size < frames): LeRobot 0.6.1 restores the sampler's epoch before
+`accelerator.prepare`, whose loader then resets it to 0, so a resume in a later epoch replays epoch 0's data order
+(huggingface/lerobot PR #4692, open) and the weights cannot match. The script warns when the run is longer.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import random
 import re
 import shutil
@@ -40,8 +46,11 @@ def _arg(args: list[str], name: str) -> str:
 
 
 def _last_step(run: Path) -> int | None:
-    last = run / "checkpoints" / "last"
-    return int(last.resolve().name) if last.exists() else None
+    try:  # LeRobot may be swapping the link right now
+        target = os.readlink(run / "checkpoints" / "last")
+    except OSError:
+        return None
+    return int(Path(target).name) if Path(target).name.isdigit() else None
 
 
 def _logged_steps(log: str) -> list[int]:
@@ -85,6 +94,11 @@ def main() -> None:
     train_args = [a for a in args.train_args if a != "--"]
     steps, save_freq = int(_arg(train_args, "steps")), int(_arg(train_args, "save_freq"))
     vqvae_steps = int(_arg(train_args, "policy.vqvae_steps"))
+    info = Path(_arg(train_args, "dataset.root")) / "meta" / "info.json"
+    frames = json.loads(info.read_text())["total_frames"] if info.is_file() else None
+    if frames is not None and steps * int(_arg(train_args, "batch_size")) > frames:
+        print(f"WARNING: {steps} steps x batch_size go past the first epoch of {frames} frames; LeRobot 0.6.1 does "
+              "not resume later epochs sample-exactly (lerobot PR #4692), so the final weights will differ.")
     shutil.rmtree(args.work_dir, ignore_errors=True)
     args.work_dir.mkdir(parents=True)
 
@@ -94,14 +108,17 @@ def main() -> None:
                       stderr=subprocess.STDOUT).returncode != 0:
         raise SystemExit(f"the uninterrupted run failed; see {ref_log}")
 
-    # Kill points: (checkpoint step, how), seeded; always one at the stage switch and one mid-write.
+    # Kill points (checkpoint step, how), seeded: mid-write in stage 1, right after the stage-switch checkpoint,
+    # then any kind in stage 2 — spread out so that each is still ahead of the run when its segment starts.
     rng = random.Random(args.seed)
     saved = list(range(save_freq, steps, save_freq))
-    plan = [(vqvae_steps - vqvae_steps % save_freq or save_freq, "between_checkpoints")]
-    plan.append((rng.choice(saved), "writing_checkpoint"))
+    switch = max([s for s in saved if s <= vqvae_steps] or saved[:1])
+    stage_1 = [s for s in saved if s < switch] or [switch]
+    stage_2 = [s for s in saved if s > switch + save_freq] or [saved[-1]]
+    plan = [(rng.choice(stage_1), "writing_checkpoint"), (switch, "between_checkpoints")]
     while len(plan) < args.kills:
-        plan.append((rng.choice(saved), rng.choice(["between_checkpoints", "writing_checkpoint"])))
-    plan.sort()
+        plan.append((rng.choice(stage_2), rng.choice(["between_checkpoints", "writing_checkpoint"])))
+    plan = sorted(plan[: args.kills])
 
     run = args.work_dir / "killed"
     segment = kills = 0
