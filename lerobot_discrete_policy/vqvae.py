@@ -93,12 +93,10 @@ class VectorQuantizer(nn.Module):
         """Codebook health over the recent training batches (pick counts decayed by `usage_decay` per batch, i.e.
         a window of ~100 batches): codes picked at least once, perplexity of the pick distribution, histogram."""
         picks = self.recent_picks.detach().cpu()
-        total = float(picks.sum())
-        probs = picks[picks > 0] / total if total > 0 else picks[:0]
         return {
             "codebook_size": int(picks.numel()),
             "codes_in_use": int((picks >= 1).sum()),
-            "perplexity": float((-(probs * probs.log()).sum()).exp()) if total > 0 else 0.0,
+            "perplexity": self._perplexity(picks),
             "recent_picks": [round(float(v), 3) for v in picks],
         }
 
@@ -127,9 +125,16 @@ class VectorQuantizer(nn.Module):
     def usage(indices: Tensor, codebook_size: int) -> tuple[float, int]:
         """Perplexity of the code distribution in `indices` and the number of distinct codes used."""
         counts = torch.bincount(indices.flatten(), minlength=codebook_size).float()
-        probs = counts / counts.sum()
-        entropy = -(probs[probs > 0] * probs[probs > 0].log()).sum()
-        return float(entropy.exp()), int((counts > 0).sum())
+        return VectorQuantizer._perplexity(counts), int((counts > 0).sum())
+
+    @staticmethod
+    def _perplexity(counts: Tensor) -> float:
+        """exp(entropy) of the distribution proportional to `counts` (0 when there are none)."""
+        total = float(counts.sum())
+        if total <= 0:
+            return 0.0
+        probs = counts[counts > 0] / total
+        return float((-(probs * probs.log()).sum()).exp())
 
 
 class ActionEncoder(nn.Module):
