@@ -22,7 +22,7 @@ from pathlib import Path
 
 import torch
 from safetensors import SafetensorError, safe_open
-from safetensors.torch import load_file, save_file
+from safetensors.torch import save_file
 from torch import Tensor
 
 # Bump when the meaning of saved weights or config fields changes; older checkpoints are then refused.
@@ -77,9 +77,9 @@ def load_weights(path: str | Path, device: str = "cpu") -> tuple[dict[str, Tenso
     """
     path = Path(path)
     try:
-        with safe_open(str(path), framework="pt") as f:
+        with safe_open(str(path), framework="pt", device=device) as f:
             metadata = f.metadata() or {}
-        state_dict = load_file(str(path), device=device)
+            state_dict = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118 (safe_open is not a dict)
     except (SafetensorError, OSError) as e:
         raise CheckpointError(f"{path} is not a readable safetensors file (truncated or corrupted?): {e}") from e
     found = metadata.get(FORMAT_KEY)
