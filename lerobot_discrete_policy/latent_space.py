@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -159,7 +160,10 @@ def main() -> None:
         for name, x in embeddings.items()
     }
     tsne_figure(embeddings, tasks, args.output)
-    args.output.with_suffix(".json").write_text(json.dumps({"frames": len(tasks), "metrics": metrics}, indent=2))
+    command = "python -m lerobot_discrete_policy.latent_space " + " ".join(sys.argv[1:])
+    args.output.with_suffix(".json").write_text(
+        json.dumps({"frames": len(tasks), "metrics": metrics, "command": command}, indent=2)
+    )
     for name, m in metrics.items():
         print(f"{name:28s} silhouette {m['silhouette_by_task']:+.3f}   k-NN task accuracy {m['knn_task_accuracy']:.1%}")
     print(f"wrote {args.output} and {args.output.with_suffix('.json')} ({len(tasks)} frames)")

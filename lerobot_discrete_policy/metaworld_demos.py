@@ -6,9 +6,12 @@ Two layouts:
   same antialiased bilinear resize the policy applies to eval frames (`--policy.resize_images_to`).
 - `cameras`: what `--env.type=metaworld_cameras` (this plugin) gives — `observation.images.<camera>` for each of
   `--cameras`, rendered at `--image_size` by that very env class, so training and eval frames are identical.
-Both record `observation.state` (hand xyz + gripper), `action` (4-D), LeRobot's instruction string as `task`, fps
-80, and `observation.environment_state` (39-D MetaWorld state) unless `--no_environment_state` (LeRobot's own env
-does not provide it).
+- `state`: no images (the benchmarks' Tier S; nothing is rendered), for `--env.type=metaworld_cameras
+  --env.cameras=[]`.
+All record `observation.state` (hand xyz + gripper; with `--full_state` the whole 39-D MetaWorld observation, for
+policies that read only `observation.state`), `action` (4-D), LeRobot's instruction string as `task`, fps 80, and
+`observation.environment_state` (39-D MetaWorld state) unless `--no_environment_state` (LeRobot's own env does not
+provide it).
 
     python -m lerobot_discrete_policy.metaworld_demos --tasks reach-v3,button-press-topdown-v3 \
         --episodes 20 --root data/mw --image_size 64 [--layout cameras --cameras corner2,corner3]
@@ -67,17 +70,26 @@ def _resize(image: np.ndarray, size: int) -> np.ndarray:
     return (t[0].permute(1, 2, 0).clamp(0, 1) * 255).round().to(torch.uint8).numpy()
 
 
-def make_demo_env(task: str, layout: str, cameras: list[str], image_size: int, environment_state: bool):
+LAYOUTS = ("lerobot", "cameras", "state")
+
+
+def make_demo_env(
+    task: str, layout: str, cameras: list[str], image_size: int, environment_state: bool, full_state: bool = False
+) -> MetaworldCamerasEnv:
     if layout == "lerobot":
-        return MetaworldCamerasEnv(task, ("corner2",), LEROBOT_RENDER_SIZE, environment_state, MAX_STEPS)
-    return MetaworldCamerasEnv(task, tuple(cameras), image_size, environment_state, MAX_STEPS)
+        cameras, image_size = ["corner2"], LEROBOT_RENDER_SIZE
+    elif layout == "state":
+        cameras = []
+    return MetaworldCamerasEnv(
+        task, tuple(cameras), image_size, environment_state, MAX_STEPS, full_state=full_state
+    )
 
 
 def _frame(obs: dict, layout: str, image_size: int) -> dict:
     if layout == "lerobot":
         frame = {"observation.image": _resize(obs["pixels"]["corner2"], image_size)}
     else:
-        frame = {f"observation.images.{cam}": img for cam, img in obs["pixels"].items()}
+        frame = {f"observation.images.{cam}": img for cam, img in obs.get("pixels", {}).items()}
     frame["observation.state"] = obs["agent_pos"].astype(np.float32)
     if "environment_state" in obs:
         frame["observation.environment_state"] = obs["environment_state"].astype(np.float32)
@@ -97,11 +109,15 @@ def expert_episode(env: MetaworldCamerasEnv, expert, seed: int, layout: str, ima
     return frames, False
 
 
-def dataset_features(layout: str, cameras: list[str], image_size: int, environment_state: bool) -> dict:
+def dataset_features(
+    layout: str, cameras: list[str], image_size: int, environment_state: bool, full_state: bool = False
+) -> dict:
     image = {"dtype": "image", "shape": (image_size, image_size, 3), "names": ["height", "width", "channel"]}
-    keys = ["observation.image"] if layout == "lerobot" else [f"observation.images.{c}" for c in cameras]
+    keys = {
+        "lerobot": ["observation.image"], "cameras": [f"observation.images.{c}" for c in cameras], "state": []
+    }[layout]
     features = {key: image for key in keys}
-    features["observation.state"] = {"dtype": "float32", "shape": (4,), "names": None}
+    features["observation.state"] = {"dtype": "float32", "shape": (39 if full_state else 4,), "names": None}
     features["action"] = {"dtype": "float32", "shape": (4,), "names": None}
     if environment_state:
         features["observation.environment_state"] = {"dtype": "float32", "shape": (39,), "names": None}
@@ -118,13 +134,14 @@ def generate(
     environment_state: bool = True,
     seed: int = 0,
     repo_id: str = "local/metaworld",
+    full_state: bool = False,
 ) -> dict[str, float]:
     """Writes `episodes` successful expert episodes per task; returns the expert's success rate per task."""
     from lerobot.envs.metaworld import TASK_DESCRIPTIONS, TASK_POLICY_MAPPING
     from tqdm import tqdm
 
-    if layout not in ("lerobot", "cameras"):
-        raise ValueError(f"layout={layout!r} must be 'lerobot' or 'cameras'.")
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout={layout!r} must be one of {LAYOUTS}.")
     cameras = list(cameras or ["corner2", "corner3"])
     success_rate: dict[str, float] = {}
     n_frames = 0
@@ -133,7 +150,7 @@ def generate(
     def all_episodes() -> Iterator[Iterator[dict]]:
         nonlocal n_frames
         for task_idx, task in enumerate(tasks):
-            env = make_demo_env(task, layout, cameras, image_size, environment_state)
+            env = make_demo_env(task, layout, cameras, image_size, environment_state, full_state)
             expert = TASK_POLICY_MAPPING[task]()
             kept = tried = 0
             with tqdm(total=episodes, desc=f"{task} demos") as bar:
@@ -152,7 +169,7 @@ def generate(
             del env
             gc.collect()  # free the old GL context before the next env creates its own
 
-    features = dataset_features(layout, cameras, image_size, environment_state)
+    features = dataset_features(layout, cameras, image_size, environment_state, full_state)
     write_dataset(root, repo_id, LEROBOT_METAWORLD_FPS, features, all_episodes())
     elapsed = time.perf_counter() - start
     print(f"{n_frames} frames in {elapsed:.0f} s ({n_frames / elapsed:.0f} frames/s including dataset writing)")
@@ -165,9 +182,10 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=20, help="successful demonstrations per task")
     parser.add_argument("--root", type=Path, required=True)
     parser.add_argument("--image_size", type=int, default=64)
-    parser.add_argument("--layout", choices=["lerobot", "cameras"], default="lerobot")
+    parser.add_argument("--layout", choices=LAYOUTS, default="lerobot")
     parser.add_argument("--cameras", default="corner2,corner3", help="cameras of the 'cameras' layout")
     parser.add_argument("--no_environment_state", action="store_true", help="omit observation.environment_state")
+    parser.add_argument("--full_state", action="store_true", help="observation.state = the 39-D MetaWorld observation")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repo_id", default="local/metaworld")
     args = parser.parse_args()
@@ -186,6 +204,7 @@ def main() -> None:
         not args.no_environment_state,
         args.seed,
         args.repo_id,
+        args.full_state,
     )
     for task, rate in rates.items():
         print(f"expert success {task}: {rate:.0%}")

@@ -3,6 +3,9 @@
 `--env.type=metaworld_cameras` gives a policy exactly the observations `metaworld_demos --layout cameras` records:
 `observation.images.<camera>` at `image_size`, `observation.state` (hand xyz + gripper), optionally
 `observation.environment_state` (39-D), the instruction as `task_description`, and MetaWorld's success signal.
+With no cameras it is a state-only env (nothing is rendered, no OpenGL needed); with `full_state` the
+`observation.state` is the whole 39-D MetaWorld observation (hand xyz + gripper are its first 4 entries), for
+policies that read `observation.state` only (LeRobot's `multi_task_dit`).
 
 Rendering: every camera is drawn by a `mujoco.Renderer` owned by the env (its own EGL context, made current on
 each render, so many envs in one process or in async workers each draw their own scene), with MSAA, shadows and
@@ -40,14 +43,16 @@ class MetaworldCamerasEnv(gym.Env):
         environment_state: bool = True,
         episode_length: int = 500,
         instruction: str | None = None,
+        full_state: bool = False,
     ):
-        """`instruction` replaces the task's own MetaWorld instruction as `task_description` (skill composition)."""
+        """`instruction` replaces the task's own MetaWorld instruction as `task_description` (skill composition).
+        `full_state`: `agent_pos` is the 39-D MetaWorld observation instead of hand xyz + gripper."""
         from lerobot.envs.metaworld import TASK_DESCRIPTIONS
 
         super().__init__()
         unknown = [c for c in cameras if c not in CAMERAS]
-        if unknown or not cameras:
-            raise ValueError(f"cameras={list(cameras)}: each must be one of {CAMERAS}.")
+        if unknown:
+            raise ValueError(f"cameras={list(cameras)}: each must be one of {CAMERAS} (or none: state only).")
         if task not in TASK_DESCRIPTIONS:
             raise ValueError(f"Unknown MetaWorld task {task!r} (expected a -v3 task such as 'reach-v3').")
         self.task = task
@@ -55,16 +60,16 @@ class MetaworldCamerasEnv(gym.Env):
         self.cameras = tuple(cameras)
         self.image_size = image_size
         self.environment_state = environment_state
+        self.full_state = full_state
         self._max_episode_steps = episode_length
         self._env = None  # built lazily, inside the (async) worker that uses it
         self._renderer = None
         self._last_frames: dict[str, np.ndarray] | None = None
         self._steps = 0
         image = spaces.Box(0, 255, (image_size, image_size, 3), dtype=np.uint8)
-        obs = {
-            "pixels": spaces.Dict({cam: image for cam in self.cameras}),
-            "agent_pos": spaces.Box(-1000.0, 1000.0, (4,), dtype=np.float64),
-        }
+        obs = {"agent_pos": spaces.Box(-1000.0, 1000.0, (39 if full_state else 4,), dtype=np.float64)}
+        if self.cameras:
+            obs["pixels"] = spaces.Dict({cam: image for cam in self.cameras})
         if environment_state:
             obs["environment_state"] = spaces.Box(-1000.0, 1000.0, (39,), dtype=np.float64)
         self.observation_space = spaces.Dict(obs)
@@ -85,9 +90,10 @@ class MetaworldCamerasEnv(gym.Env):
         env._freeze_rand_vec = False  # randomize the initial state per reset, seeded by reset(seed=...)
         env.seeded_rand_vec = True
         self._env = env
-        self._renderer = mujoco.Renderer(env.model, self.image_size, self.image_size)
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        if self.cameras:
+            self._renderer = mujoco.Renderer(env.model, self.image_size, self.image_size)
+            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
 
     def render_cameras(self) -> dict[str, np.ndarray]:
         """{camera: (image_size, image_size, 3) uint8}."""
@@ -101,15 +107,21 @@ class MetaworldCamerasEnv(gym.Env):
         return frames
 
     def render(self) -> np.ndarray:
-        """The first camera's view of the current state (the frame `lerobot-eval` writes into its videos)."""
+        """The first camera's view of the current state (the frame `lerobot-eval` writes into its videos). A
+        state-only env has no camera and returns a black frame: lerobot-eval films its first episodes regardless,
+        and drawing a view only for the video would cost more than the whole state-only rollout."""
+        if not self.cameras:
+            return np.zeros((self.image_size, self.image_size, 3), dtype=np.uint8)
         if self._last_frames is None:
             self._last_frames = self.render_cameras()
         # The scene has not moved since the last observation was rendered: reuse it instead of drawing it again.
         return self._last_frames[self.cameras[0]]
 
     def _observation(self, raw_obs: np.ndarray) -> dict[str, Any]:
-        self._last_frames = self.render_cameras()
-        obs = {"pixels": self._last_frames, "agent_pos": raw_obs[:4].astype(np.float64)}
+        obs = {"agent_pos": (raw_obs if self.full_state else raw_obs[:4]).astype(np.float64)}
+        if self.cameras:
+            self._last_frames = self.render_cameras()
+            obs["pixels"] = self._last_frames
         if self.environment_state:
             obs["environment_state"] = raw_obs.astype(np.float64)
         return obs
@@ -160,11 +172,14 @@ class MetaworldCamerasEnvConfig(EnvConfig):
         task: Comma list of MetaWorld `-v3` tasks and/or LeRobot groups (easy, medium, hard, very_hard).
         fps: As LeRobot's MetaWorld env.
         episode_length: Steps before an episode is truncated (MetaWorld's own limit is 500).
-        cameras: Fixed cameras, each becoming `observation.images.<camera>`.
+        cameras: Fixed cameras, each becoming `observation.images.<camera>`; `[]` for a state-only env (its
+            rollout videos are black frames).
         image_size: Square render size of every camera.
         environment_state: Also give the 39-D MetaWorld state as `observation.environment_state`.
         instruction: Give the policy this instruction instead of each task's own (e.g. one composed from two
             training instructions); success is still the scene's task.
+        full_state: `observation.state` is the 39-D MetaWorld observation instead of hand xyz + gripper (for
+            policies that ignore `observation.environment_state`, e.g. LeRobot's `multi_task_dit`).
     """
 
     task: str | None = None
@@ -174,6 +189,7 @@ class MetaworldCamerasEnvConfig(EnvConfig):
     image_size: int = 64
     environment_state: bool = True
     instruction: str | None = None
+    full_state: bool = False
     features: dict[str, PolicyFeature] = field(default_factory=dict)
     features_map: dict[str, str] = field(default_factory=dict)
 
@@ -184,7 +200,7 @@ class MetaworldCamerasEnvConfig(EnvConfig):
             key = f"pixels/{cam}"
             self.features[key] = PolicyFeature(type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3))
             self.features_map[key] = f"{OBS_IMAGES}.{cam}"
-        self.features["agent_pos"] = PolicyFeature(type=FeatureType.STATE, shape=(4,))
+        self.features["agent_pos"] = PolicyFeature(type=FeatureType.STATE, shape=(39 if self.full_state else 4,))
         if self.environment_state:
             self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(39,))
             self.features_map["environment_state"] = OBS_ENV_STATE
@@ -197,6 +213,7 @@ class MetaworldCamerasEnvConfig(EnvConfig):
             "environment_state": self.environment_state,
             "episode_length": self.episode_length,
             "instruction": self.instruction,
+            "full_state": self.full_state,
         }
 
     def create_envs(self, n_envs: int, use_async_envs: bool = False) -> dict[str, dict[int, gym.vector.VectorEnv]]:

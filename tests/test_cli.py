@@ -149,3 +149,19 @@ def test_two_processes_train_both_stages_then_lerobot_eval_on_the_plugin_env(tmp
     info = json.loads((out / "eval_info.json").read_text())
     assert set(info["per_group"]) == {"reach-v3", "drawer-close-v3"}
     assert info["overall"]["n_episodes"] == 4
+
+
+def test_state_only_train_then_lerobot_eval_without_cameras(tmp_path, text_encoder_path):
+    """Tier S of the benchmarks: state + environment state + instruction, no images, through both CLIs."""
+    from lerobot_discrete_policy.metaworld_demos import generate
+
+    data = tmp_path / "mw"
+    generate(["reach-v3", "drawer-close-v3"], 2, data, layout="state")
+    train(tmp_path / "train", data, text_encoder_path, steps=3, vqvae_steps=2, repo_id="local/metaworld")
+    out = tmp_path / "eval"
+    run(["lerobot-eval", f"--policy.path={tmp_path / 'train/checkpoints/last/pretrained_model'}",
+         "--env.type=metaworld_cameras", "--env.task=reach-v3,drawer-close-v3", "--env.cameras=[]",
+         "--env.episode_length=10", "--eval.n_episodes=2", "--eval.batch_size=2", "--eval.use_async_envs=false",
+         f"--output_dir={out}"])
+    info = json.loads((out / "eval_info.json").read_text())
+    assert set(info["per_group"]) == {"reach-v3", "drawer-close-v3"} and info["overall"]["n_episodes"] == 4

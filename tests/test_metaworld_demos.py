@@ -1,4 +1,5 @@
 import pytest
+import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_discrete_policy.datasets import is_complete
@@ -29,6 +30,18 @@ def test_stock_layout_matches_lerobots_metaworld_env(tmp_path):
     ds = LeRobotDataset("local/metaworld", root=tmp_path / "s")
     assert set(ds.meta.camera_keys) == {"observation.image"}
     assert "observation.environment_state" not in ds.features
+
+
+def test_state_layout_has_no_images_and_full_state_is_39_d(tmp_path):
+    generate(["reach-v3"], 1, tmp_path / "s", layout="state")
+    ds = LeRobotDataset("local/metaworld", root=tmp_path / "s")
+    assert ds.meta.camera_keys == []
+    item = ds[0]
+    assert item["observation.state"].shape == (4,) and item["observation.environment_state"].shape == (39,)
+    generate(["reach-v3"], 1, tmp_path / "f", layout="state", environment_state=False, full_state=True)
+    full = LeRobotDataset("local/metaworld", root=tmp_path / "f")
+    assert "observation.environment_state" not in full.features
+    assert torch.equal(full[0]["observation.state"], item["observation.environment_state"])  # same seeded episode
 
 
 def test_interrupted_generation_leaves_nothing_that_looks_complete(tmp_path, monkeypatch, caplog):

@@ -88,3 +88,24 @@ def test_instruction_override_for_skill_composition():
         assert list(vec.call("task_description")) == ["Reach a goal position and then push and close a drawer"]
         vec.close()
     assert MetaworldCamerasEnv("drawer-close-v3").task_description == "Push and close a drawer"
+
+
+def test_state_only_env_renders_nothing_and_full_state_is_the_whole_observation():
+    env = MetaworldCamerasEnv("reach-v3", (), episode_length=5)
+    obs, _ = env.reset(seed=0)
+    assert set(obs) == {"agent_pos", "environment_state"} and env._renderer is None
+    assert obs["agent_pos"].shape == (4,)
+    frame = env.render()  # lerobot-eval films its first episodes even without cameras
+    assert frame.shape == (64, 64, 3) and frame.max() == 0
+    full = MetaworldCamerasEnv("reach-v3", (), environment_state=False, full_state=True)
+    obs_full, _ = full.reset(seed=0)
+    assert set(obs_full) == {"agent_pos"} and obs_full["agent_pos"].shape == (39,)
+    np.testing.assert_array_equal(obs_full["agent_pos"][:4], obs["agent_pos"])
+    np.testing.assert_array_equal(obs_full["agent_pos"], obs["environment_state"])
+    cfg = MetaworldCamerasEnvConfig(task="reach-v3", cameras=[], environment_state=False, full_state=True)
+    assert cfg.features_map == {"action": "action", "agent_pos": "observation.state"}
+    assert cfg.features["agent_pos"].shape == (39,)
+    batch = preprocess_observation(cfg.create_envs(n_envs=2)["reach-v3"][0].reset(seed=[0, 1])[0])
+    assert set(batch) == {"observation.state"} and batch["observation.state"].shape == (2, 39)
+    env.close()
+    full.close()

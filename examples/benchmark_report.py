@@ -1,0 +1,277 @@
+"""Writes BENCHMARKS.md (and its plots, and the README's copy of the headline rows) from the measured results.
+
+    python examples/benchmark_report.py --success outputs/bench/tier_s/results.jsonl \
+        --speed outputs/bench/speed.jsonl --latents examples/figures/tier_s_mt10_latents.json
+
+Every number in BENCHMARKS.md comes from those files (written by examples/benchmark_success.py,
+examples/benchmark_speed.py and `python -m lerobot_discrete_policy.latent_space`); nothing is typed by hand. The
+measured JSON lines are copied to examples/results/ so the tables can be regenerated from the repository alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import statistics
+from collections import defaultdict
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+RESULTS = REPO / "examples" / "results"
+FIGURES = REPO / "examples" / "figures"
+PEER_NOTES = {
+    "discrete": "this plugin, CPU flag set",
+    "diffusion": "no language input",
+    "act": "no language input",
+    "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
+}
+README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
+
+
+def _short(task: str) -> str:
+    return task.removesuffix("-v3")
+
+
+def _load(path: Path | None) -> list[dict]:
+    if path is None or not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def success_tables(rows: list[dict]) -> tuple[str, dict]:
+    """Markdown per (tier, task set), rows = policies; and {(tier, tasks): {policy: (mean, spread, n)}}."""
+    by_set: dict[tuple, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for r in rows:
+        by_set[(r["tier"], r["tasks"])][r["policy"]].append(r)
+    out, summary = [], {}
+    for (tier, tasks), policies in sorted(by_set.items(), key=lambda kv: (kv[0][0], len(next(iter(kv[1].values()))[0]["per_task_success"]))):
+        any_row = next(iter(policies.values()))[0]
+        task_names = list(any_row["per_task_success"])
+        out.append(f"### Tier {tier}: `{tasks}` ({len(task_names)} tasks)\n")
+        out.append(f"{any_row['steps']} steps at batch {any_row['batch_size']}, {any_row['eval_episodes_per_task']} "
+                   f"episodes per task (eval seed 1000), success in %.\n")
+        header = ["policy", *map(_short, task_names), "mean", "spread (sd over seeds)", "seeds", "train s", "eval s", "note"]
+        out.append("| " + " | ".join(header) + " |")
+        out.append("|" + "---|" * len(header))
+        summary[(tier, tasks)] = {}
+        for policy, runs in sorted(policies.items(), key=lambda kv: -statistics.mean(r["mean_success"] for r in kv[1])):
+            per_task = [statistics.mean(r["per_task_success"][t] for r in runs) for t in task_names]
+            means = [r["mean_success"] for r in runs]
+            spread = f"{statistics.stdev(means):.1f}" if len(means) > 1 else "n/a (1 seed)"
+            summary[(tier, tasks)][policy] = (statistics.mean(means), spread, len(runs))
+            cells = [f"`{policy}`", *(f"{v:.0f}" for v in per_task), f"**{statistics.mean(means):.1f}**", spread,
+                     ",".join(str(r["seed"]) for r in runs), f"{statistics.mean(r['train_s'] for r in runs):.0f}",
+                     f"{statistics.mean(r['eval_s'] for r in runs):.0f}", PEER_NOTES.get(policy.split(":")[0], "")]
+            out.append("| " + " | ".join(cells) + " |")
+        peers = {p: v for p, v in summary[(tier, tasks)].items() if not p.startswith("discrete")}
+        if "discrete" in summary[(tier, tasks)] and peers:
+            best = max(peers, key=lambda p: peers[p][0])
+            gap = summary[(tier, tasks)]["discrete"][0] - peers[best][0]
+            target = "meets" if gap >= 10 else "misses"
+            out.append(f"\nDiscrete Policy minus the best peer (`{best}`): **{gap:+.1f} points** ({target} the "
+                       "+10-point target).\n")
+        out.append("Commands (one run each; `{seed}` and the dataset root as in the rows' JSON lines):\n")
+        for policy, runs in sorted(policies.items()):
+            out.append(f"- `{policy}`: `{runs[0]['train_cmd']}` then `{runs[0]['eval_cmd']}` "
+                       f"({runs[0]['date']}, {runs[0]['machine']}, commit {runs[0]['commit']}, {runs[0]['jobs']} "
+                       f"runs in parallel with {runs[0]['threads']} torch thread each)")
+        out.append("")
+    return "\n".join(out), summary
+
+
+def success_plot(rows: list[dict], path: Path) -> Path | None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    largest = max({r["tasks"] for r in rows}, key=lambda t: len(next(r for r in rows if r["tasks"] == t)["per_task_success"]))
+    sel = [r for r in rows if r["tasks"] == largest]
+    policies = sorted({r["policy"] for r in sel})
+    tasks = list(sel[0]["per_task_success"])
+    fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(tasks)), 3.5))
+    width = 0.8 / len(policies)
+    for i, p in enumerate(policies):
+        runs = [r for r in sel if r["policy"] == p]
+        vals = [statistics.mean(r["per_task_success"][t] for r in runs) for t in tasks]
+        ax.bar([j + i * width for j in range(len(tasks))], vals, width, label=p)
+    ax.set_xticks([j + 0.4 - width / 2 for j in range(len(tasks))], [_short(t) for t in tasks], rotation=30, ha="right")
+    ax.set_ylabel("success %")
+    ax.set_ylim(0, 100)
+    ax.set_title(f"Tier S, {largest}: success per task")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def scaling_plot(summary: dict, path: Path) -> Path | None:
+    sets = sorted(summary, key=lambda k: len(k[1].split(",")) if k[1] != "mt10" else 10)
+    if len(sets) < 2:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    n_tasks = {k: (10 if k[1] == "mt10" else len(k[1].split(","))) for k in sets}
+    for p in sorted({p for k in sets for p in summary[k]}):
+        xs = [n_tasks[k] for k in sets if p in summary[k]]
+        ax.plot(xs, [summary[k][p][0] for k in sets if p in summary[k]], marker="o", label=p)
+    ax.set_xlabel("number of tasks")
+    ax.set_ylabel("mean success %")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def speed_table(rows: list[dict]) -> str:
+    if not rows:
+        return "Not measured yet: run `python examples/benchmark_speed.py --out outputs/bench/speed.jsonl`.\n"
+    by = {r["setup"]: r for r in rows}
+    ours = by.get("discrete (paper size)")
+    act = by.get("act (default)")
+    ddpm = by.get("diffusion (default, DDPM-100)")
+    header = ["setup", "params (M)", "actions per chunk", "chunks timed", "chunk p50 ms", "chunk p90 ms",
+              "per executed action ms", "train samples/s", "peak RSS MB"]
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for r in rows:
+        train = (f"{r['train_stage1_samples_per_s']:.2f} (stage 1) / {r['train_stage2_samples_per_s']:.2f} (stage 2)"
+                 if "train_stage1_samples_per_s" in r else f"{r['train_samples_per_s']:.2f}")
+        out.append("| " + " | ".join([
+            r["setup"], f"{r['params_M']:.1f}", str(r["n_action_steps"]), str(r["chunks_timed"]),
+            f"{r['chunk_p50_ms']:.0f}", f"{r['chunk_p90_ms']:.0f}", f"{r['per_action_ms']:.1f}", train,
+            f"{r['peak_rss_MB']:.0f}"]) + " |")
+    lines = ["\n".join(out), ""]
+    if ours and ddpm:
+        ratio = ddpm["per_action_ms"] / ours["per_action_ms"]
+        lines.append(f"- Per executed action, paper-size Discrete Policy is **{ratio:.1f}x** faster than LeRobot's "
+                     f"default Diffusion Policy (target: 100x: {'met' if ratio >= 100 else 'missed'}).")
+    if ours and act:
+        ratio = ours["per_action_ms"] / act["per_action_ms"]
+        lines.append(f"- Per executed action it takes **{ratio:.1f}x** ACT's time (target: within 3x: "
+                     f"{'met' if ratio <= 3 else 'missed'}).")
+    if ours and ddpm:
+        ratio = ours["train_stage2_samples_per_s"] / ddpm["train_samples_per_s"]
+        ratio1 = ours["train_stage1_samples_per_s"] / ddpm["train_samples_per_s"]
+        lines.append(f"- Training samples/s vs default Diffusion Policy: stage 1 {ratio1:.2f}x, stage 2 {ratio:.2f}x "
+                     "(both have a vision backbone per camera, of different classes: EfficientNet-B3 vs ResNet18).")
+    r0 = rows[0]
+    lines.append(f"\nMeasured {r0['date']} on {r0['machine']}, {r0['torch_threads']} torch threads, training batch "
+                 f"{r0['train_batch_size']}: `{r0['command']}`.\n")
+    return "\n".join(lines)
+
+
+def latent_table(path: Path | None) -> str:
+    if path is None or not path.exists():
+        return "Not measured yet.\n"
+    data = json.loads(path.read_text())
+    out = ["| embedding | silhouette by task | held-out k-NN task accuracy |", "|---|---|---|"]
+    for name, m in data["metrics"].items():
+        out.append(f"| {name} | {m['silhouette_by_task']:+.3f} | {100 * m['knn_task_accuracy']:.1f} % |")
+    out.append(f"\n{data['frames']} frames; figure: `{path.with_suffix('.png').relative_to(REPO)}`; command: "
+               f"`{data.get('command', 'see examples/benchmark_report.py docstring')}`.\n")
+    return "\n".join(out)
+
+
+def missing(rows: list[dict], speed: list[dict]) -> list[str]:
+    gaps = []
+    sets = {r["tasks"] for r in rows}
+    seeds = defaultdict(set)
+    for r in rows:
+        seeds[(r["tasks"], r["policy"])].add(r["seed"])
+    if "mt10" not in sets:
+        gaps.append("Tier S MT10")
+    for group in ("medium", "hard"):
+        if group not in sets:
+            gaps.append(f"Tier S LeRobot `{group}` group")
+    few = sorted(f"{p} on {t}" for (t, p), s in seeds.items() if len(s) < 3)
+    if few:
+        gaps.append("3 training seeds (only 1-2 for: " + ", ".join(few) + ")")
+    if len(sets) < 3:
+        gaps.append("nested task sets for success vs number of tasks (2 -> 5 -> 10)")
+    if not any(":" in r["policy"] for r in rows):
+        gaps.append("the paper's Table 5 ablations (chunk 16/32, codebook 256/512/1024, latent dim 32/64/128, "
+                    "latent tokens 1/8/16); the harness runs them with `--variant NAME='<flags>'`")
+    gaps.append("Tier V (vision): no run yet (an hour per policy on this CPU)")
+    gaps.append("`vqbet`: LeRobot's VQ-BeT takes exactly one camera and no state-only input, so no Tier S row")
+    if not speed:
+        gaps.append("the speed table")
+    return gaps
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--success", type=Path, action="append", default=[])
+    parser.add_argument("--speed", type=Path)
+    parser.add_argument("--latents", type=Path)
+    args = parser.parse_args()
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    for src, dst in [*((p, RESULTS / f"success_{i}.jsonl") for i, p in enumerate(args.success)),
+                     (args.speed, RESULTS / "speed.jsonl")]:
+        if src is not None and src.exists() and src.resolve() != dst.resolve():
+            shutil.copy(src, dst)
+    rows = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
+    speed = _load(RESULTS / "speed.jsonl")
+    success_md, summary = success_tables(rows) if rows else ("No success runs yet.\n", {})
+    figs = []
+    if rows:
+        figs.append(success_plot(rows, FIGURES / "tier_s_success_per_task.png"))
+        figs.append(scaling_plot(summary, FIGURES / "tier_s_success_vs_tasks.png"))
+    fig_md = "\n".join(f"![{f.stem}](examples/figures/{f.name})" for f in figs if f)
+    doc = f"""# Benchmarks
+
+Generated by `python examples/benchmark_report.py` from the JSON lines in `examples/results/` (each written by
+the harness command named next to it); do not edit by hand.
+
+## Protocol
+
+- Data: MetaWorld v3 scripted-expert demonstrations, 20 successful ones per task (the paper's protocol), written by
+  `python -m lerobot_discrete_policy.metaworld_demos --layout state` (Tier S: `observation.state` = hand xyz +
+  gripper, `observation.environment_state` = the 39-D MetaWorld state, the instruction as `task`).
+- Training: stock `lerobot-train`, the same dataset, steps, batch size and seed for every policy; every policy
+  predicts 16-action chunks and executes 8; one size class for all (transformer width 128, UNet [64,128,256]);
+  no pretrained weights anywhere (none can be downloaded here). Per-policy details:
+  `examples/benchmark_success.py`'s docstring.
+- Evaluation: stock `lerobot-eval --env.type=metaworld_cameras --env.cameras=[]` (this plugin's MetaWorld env,
+  state only), 10 episodes per task, env seeds from 1000, episodes of 200 steps (the slowest expert demo: 138).
+- Harness: `python examples/benchmark_success.py --tasks <set> --seeds 1,2,3 --steps N --out DIR` (one command per
+  table; re-running skips finished runs).
+
+## Success
+
+{success_md}
+{fig_md}
+
+## Speed (two 224x224 cameras, batch 1, random weights)
+
+{speed_table(speed)}
+## Latent space (Tier S, MT10 models; issue 5)
+
+{latent_table(args.latents)}
+## Not measured yet
+
+""" + "\n".join(f"- {g}" for g in missing(rows, speed)) + "\n"
+    (REPO / "BENCHMARKS.md").write_text(doc)
+    readme = REPO / "README.md"
+    text = readme.read_text()
+    if README_START in text and summary:
+        lines = []
+        for (tier, tasks), pol in summary.items():
+            cells = ", ".join(f"`{p}` {m:.1f} %" for p, (m, _, _) in sorted(pol.items(), key=lambda kv: -kv[1][0]))
+            lines.append(f"- Tier {tier} `{tasks}` (mean success, {next(iter(pol.values()))[2]} seed(s)): {cells}")
+        block = README_START + "\n" + "\n".join(lines) + "\n(copied from BENCHMARKS.md by examples/benchmark_report.py)\n" + README_END
+        text = re.sub(re.escape(README_START) + ".*?" + re.escape(README_END), lambda _: block, text, flags=re.S)
+        readme.write_text(text)
+    print("wrote BENCHMARKS.md")
+
+
+if __name__ == "__main__":
+    main()
