@@ -22,7 +22,8 @@ REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "examples" / "results"
 FIGURES = REPO / "examples" / "figures"
 PEER_NOTES = {
-    "discrete": "this plugin, CPU flag set",
+    "discrete": "this plugin, CPU flag set (epsilon prediction, the paper's objective)",
+    "discrete:x0": "CPU flag set + `--policy.prediction_type=sample` (the denoiser predicts z_0)",
     "diffusion": "no language input",
     "act": "no language input",
     "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
@@ -61,17 +62,24 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
             means = [r["mean_success"] for r in runs]
             spread = f"{statistics.stdev(means):.1f}" if len(means) > 1 else "n/a (1 seed)"
             summary[(tier, tasks)][policy] = (statistics.mean(means), spread, len(runs))
+            note = PEER_NOTES.get(policy, PEER_NOTES.get(policy.split(":")[0], ""))
+            if runs[0].get("codes_in_use") is not None:
+                note += (f"; codes in use {runs[0]['codes_in_use']}/{runs[0]['codebook_size']}, perplexity "
+                         f"{runs[0]['perplexity']}, stage-1 L1 {runs[0]['stage1_l1']}")
             cells = [f"`{policy}`", *(f"{v:.0f}" for v in per_task), f"**{statistics.mean(means):.1f}**", spread,
                      ",".join(str(r["seed"]) for r in runs), f"{statistics.mean(r['train_s'] for r in runs):.0f}",
-                     f"{statistics.mean(r['eval_s'] for r in runs):.0f}", PEER_NOTES.get(policy.split(":")[0], "")]
+                     f"{statistics.mean(r['eval_s'] for r in runs):.0f}", note]
             out.append("| " + " | ".join(cells) + " |")
         peers = {p: v for p, v in summary[(tier, tasks)].items() if not p.startswith("discrete")}
-        if "discrete" in summary[(tier, tasks)] and peers:
+        if peers:
             best = max(peers, key=lambda p: peers[p][0])
-            gap = summary[(tier, tasks)]["discrete"][0] - peers[best][0]
-            target = "meets" if gap >= 10 else "misses"
-            out.append(f"\nDiscrete Policy minus the best peer (`{best}`): **{gap:+.1f} points** ({target} the "
-                       "+10-point target).\n")
+            out.append("")
+            for ours in (p for p in summary[(tier, tasks)] if p.startswith("discrete")):
+                gap = summary[(tier, tasks)][ours][0] - peers[best][0]
+                target = "meets" if gap >= 10 else "misses"
+                out.append(f"`{ours}` minus the best peer (`{best}`): **{gap:+.1f} points** ({target} the "
+                           "+10-point target).")
+            out.append("")
         out.append("Commands (one run each; `{seed}` and the dataset root as in the rows' JSON lines):\n")
         for policy, runs in sorted(policies.items()):
             out.append(f"- `{policy}`: `{runs[0]['train_cmd']}` then `{runs[0]['eval_cmd']}` "
@@ -162,6 +170,10 @@ def speed_table(rows: list[dict]) -> str:
         ratio1 = ours["train_stage1_samples_per_s"] / ddpm["train_samples_per_s"]
         lines.append(f"- Training samples/s vs default Diffusion Policy: stage 1 {ratio1:.2f}x, stage 2 {ratio:.2f}x "
                      "(both have a vision backbone per camera, of different classes: EfficientNet-B3 vs ResNet18).")
+    for r in rows:
+        if "inference_breakdown_ms" in r:
+            parts = ", ".join(f"{k} {v:.0f} ms" for k, v in r["inference_breakdown_ms"].items())
+            lines.append(f"- {r['setup']}, one chunk: {parts}.")
     r0 = rows[0]
     lines.append(f"\nMeasured {r0['date']} on {r0['machine']}, {r0['torch_threads']} torch threads, training batch "
                  f"{r0['train_batch_size']}: `{r0['command']}`.\n")
@@ -175,7 +187,7 @@ def latent_table(path: Path | None) -> str:
     out = ["| embedding | silhouette by task | held-out k-NN task accuracy |", "|---|---|---|"]
     for name, m in data["metrics"].items():
         out.append(f"| {name} | {m['silhouette_by_task']:+.3f} | {100 * m['knn_task_accuracy']:.1f} % |")
-    out.append(f"\n{data['frames']} frames; figure: `{path.with_suffix('.png').relative_to(REPO)}`; command: "
+    out.append(f"\n{data['frames']} frames; figure: `{path.resolve().with_suffix('.png').relative_to(REPO)}`; command: "
                f"`{data.get('command', 'see examples/benchmark_report.py docstring')}`.\n")
     return "\n".join(out)
 
@@ -242,6 +254,8 @@ the harness command named next to it); do not edit by hand.
   `examples/benchmark_success.py`'s docstring.
 - Evaluation: stock `lerobot-eval --env.type=metaworld_cameras --env.cameras=[]` (this plugin's MetaWorld env,
   state only), 10 episodes per task, env seeds from 1000, episodes of 200 steps (the slowest expert demo: 138).
+- Wall times (`train s`, `eval s`) are those of runs that shared the 2 cores with other runs and analysis jobs:
+  compare them loosely; the speed table below is measured with nothing else running.
 - Harness: `python examples/benchmark_success.py --tasks <set> --seeds 1,2,3 --steps N --out DIR` (one command per
   table; re-running skips finished runs).
 

@@ -110,6 +110,30 @@ def measure_inference(cfg, policy, pre, post, budget_s: float, min_chunks: int, 
     }
 
 
+@torch.inference_mode()
+def discrete_breakdown(policy, pre, calls: int = 3) -> dict:
+    """Where one paper-Fig.-2 inference pass spends its time: ms per component (median of `calls`)."""
+    g = torch.Generator().manual_seed(2)
+    parts: dict[str, list[float]] = {}
+    for _ in range(calls):
+        batch = pre(observation(g))
+        t0 = time.perf_counter()
+        text = policy._text_embedding(batch)
+        t1 = time.perf_counter()
+        obs, cond = policy._encode_observation(batch, text)
+        t2 = time.perf_counter()
+        z_h = policy.latent_diffusion.sample(cond)
+        t3 = time.perf_counter()
+        z_e = policy.vqvae.quantizer.snap(z_h)
+        t4 = time.perf_counter()
+        policy.vqvae.decoder(z_e, obs.tokens)
+        t5 = time.perf_counter()
+        for name, dt in [("text encoder (cached)", t1 - t0), ("observation encoder", t2 - t1),
+                         ("DDIM denoising", t3 - t2), ("snap to codes", t4 - t3), ("VQ-VAE decoder", t5 - t4)]:
+            parts.setdefault(name, []).append(1000 * dt)
+    return {name: round(statistics.median(v), 1) for name, v in parts.items()}
+
+
 def training_batch(cfg, pre, batch_size: int, generator: torch.Generator) -> dict:
     horizon = getattr(cfg, "chunk_size", None) or getattr(cfg, "horizon")
     n_obs = getattr(cfg, "n_obs_steps", 1)
@@ -160,6 +184,8 @@ def run_one(name: str, models: Path, args) -> dict:
     cfg, policy, pre, post = build(policy_type, overrides)
     row = {"setup": name, "policy": policy_type, "params_M": sum(p.numel() for p in policy.parameters()) / 1e6}
     row.update(measure_inference(cfg, policy, pre, post, args.budget_s, args.min_chunks, args.max_chunks))
+    if policy_type == "discrete":
+        row["inference_breakdown_ms"] = discrete_breakdown(policy, pre)
     row.update(measure_training(cfg, policy, pre, args.train_batch_size, args.train_steps))
     row["train_batch_size"] = args.train_batch_size
     row["peak_rss_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

@@ -47,7 +47,7 @@ sys.path.insert(0, str(REPO / "examples"))
 
 from offline_models import make_random_clip  # noqa: E402
 
-from lerobot_discrete_policy.metaworld_demos import resolve_tasks  # noqa: E402
+from lerobot_discrete_policy.metaworld_demos import resolve_groups, resolve_tasks  # noqa: E402
 
 PEERS = ("discrete", "diffusion", "act", "multi_task_dit")
 EPISODE_LENGTH = 200  # the slowest MT10 expert demonstration takes 138 steps
@@ -110,6 +110,31 @@ def run_logged(cmd: list[str], log: Path, env: dict) -> float:
     return time.perf_counter() - start
 
 
+def per_task_success(eval_info: dict, tasks: str) -> dict[str, float]:
+    """{task: success %} from lerobot-eval's eval_info.json (its `per_task` entries are (group, index in group))."""
+    groups = resolve_groups(tasks)
+    out = {}
+    for entry in eval_info["per_task"]:
+        successes = entry["metrics"]["successes"]
+        out[groups[entry["task_group"]][entry["task_id"]]] = 100.0 * sum(successes) / len(successes)
+    return out
+
+
+def codebook_stats(run_dir: Path) -> dict:
+    """Discrete Policy only: codebook health at the end of training (codebook_health.json next to the weights) and
+    the VQ-VAE's reconstruction L1 at the last logged stage-1 step (train.log)."""
+    import re
+
+    health = run_dir / "train" / "checkpoints" / "last" / "pretrained_model" / "codebook_health.json"
+    if not health.exists():
+        return {}
+    h = json.loads(health.read_text())
+    lines = (run_dir / "train.log").read_text().splitlines()
+    l1 = [m.group(1) for line in lines if "stage:1.000" in line and (m := re.search(r"l1_loss:([0-9.]+)", line))]
+    return {"codes_in_use": h["codes_in_use"], "codebook_size": h["codebook_size"],
+            "perplexity": round(h["perplexity"], 1), "stage1_l1": float(l1[-1]) if l1 else None}
+
+
 def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_dir: Path, extra: list[str],
             name: str) -> dict:
     run_dir = args.out / tasks.replace(",", "+") / name / f"seed{seed}"
@@ -138,12 +163,12 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
     shutil.rmtree(eval_dir, ignore_errors=True)
     train_s = run_logged(train_cmd, run_dir / "train.log", env)
     eval_s = run_logged(eval_cmd, run_dir / "eval.log", env)
-    info = json.loads((eval_dir / "eval_info.json").read_text())
-    per_task = {task: m["pc_success"] for task, m in info["per_group"].items()}
+    per_task = per_task_success(json.loads((eval_dir / "eval_info.json").read_text()), tasks)
     return {
         "tier": args.tier, "tasks": tasks, "n_tasks": len(resolve_tasks(tasks)), "policy": name, "seed": seed,
         "steps": args.steps, "batch_size": args.batch_size, "eval_episodes_per_task": args.eval_episodes,
         "per_task_success": per_task, "mean_success": sum(per_task.values()) / len(per_task),
+        **(codebook_stats(run_dir) if policy == "discrete" else {}),
         "train_s": round(train_s, 1), "eval_s": round(eval_s, 1), "threads": args.threads, "jobs": args.jobs,
         "train_cmd": shlex.join(train_cmd), "eval_cmd": shlex.join(eval_cmd),
         "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
@@ -151,6 +176,19 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
         "commit": subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
                                  text=True).stdout.strip(),
     }
+
+
+def rescore(results: Path) -> None:
+    rows = [json.loads(line) for line in results.read_text().splitlines() if line.strip()]
+    for r in rows:
+        run_dir = results.parent / r["tasks"].replace(",", "+") / r["policy"] / f"seed{r['seed']}"
+        r["per_task_success"] = per_task_success(json.loads((run_dir / "eval" / "eval_info.json").read_text()),
+                                                 r["tasks"])
+        r["mean_success"] = sum(r["per_task_success"].values()) / len(r["per_task_success"])
+        if r["policy"].startswith("discrete"):
+            r.update(codebook_stats(run_dir))
+    results.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    print(f"rescored {len(rows)} rows of {results}")
 
 
 def main() -> None:
@@ -170,7 +208,13 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2, help="runs in parallel")
     parser.add_argument("--threads", type=int, default=1, help="torch threads per run")
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--rescore", action="store_true",
+                        help="recompute per-task success and codebook stats of the rows in results.jsonl from their "
+                             "run folders (eval_info.json, codebook_health.json), then exit")
     args = parser.parse_args()
+    if args.rescore:
+        rescore(args.out / "results.jsonl")
+        return
 
     clip_dir = make_random_clip(args.out / "random-clip-small")
     results = args.out / "results.jsonl"

@@ -22,7 +22,7 @@ def test_success_table_means_spread_and_gap():
     assert (mean, n) == (60.0, 2) and spread == "14.1"  # sd of (70, 50)
     assert summary[("S", "reach-v3,push-v3")]["act"] == (40.0, "n/a (1 seed)", 1)
     assert "| `discrete` | 70 | 50 | **60.0** | 14.1 | 1,2 |" in md
-    assert "minus the best peer (`act`): **+20.0 points** (meets" in md
+    assert "`discrete` minus the best peer (`act`): **+20.0 points** (meets" in md
     gaps = missing(rows, [])
     assert any("3 training seeds" in g and "discrete on reach-v3,push-v3" in g for g in gaps)
     assert any("Tier S MT10" in g for g in gaps) and any("speed table" in g for g in gaps)
