@@ -192,6 +192,18 @@ def latent_table(path: Path | None) -> str:
     return "\n".join(out)
 
 
+def probe_table(rows: list[dict]) -> str:
+    if not rows:
+        return "Not measured yet: `python examples/stage2_probe.py ... --out examples/results/stage2_probe.jsonl`.\n"
+    out = ["| stage-2 objective | DDIM x_0 clip | steps | last loss | held-out codes equal to the encoder's | action L1 (zeros) | "
+           "z_h std (codes) |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| `{r['prediction_type']}` | {r.get('clip_x0') or 'none'} | {r['steps']} | {r['last_loss']:.3f} | {100 * r['code_agreement']:.1f} % "
+                   f"| {r['action_l1']:.3f} ({r['zero_action_l1']:.3f}) | {r['z_h_std']:.2f} ({r['code_std']:.2f}) |")
+    out.append("\n" + "; ".join(sorted({f"{r['date']}: `{r['command']}`" for r in rows})) + ".\n")
+    return "\n".join(out)
+
+
 def missing(rows: list[dict], speed: list[dict]) -> list[str]:
     gaps = []
     sets = {r["tasks"] for r in rows}
@@ -267,6 +279,9 @@ the harness command named next to it); do not edit by hand.
 ## Speed (two 224x224 cameras, batch 1, random weights)
 
 {speed_table(speed)}
+## Stage-2 objective probe (Tier S MT10 `discrete` seed-1 checkpoint, cached latents, 1 in 10 frames held out)
+
+{probe_table(_load(RESULTS / "stage2_probe.jsonl"))}
 ## Latent space (Tier S, MT10 models; issue 5)
 
 {latent_table(args.latents)}

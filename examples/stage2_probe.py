@@ -1,0 +1,104 @@
+"""Which stage-2 objective learns faster on your data? Trains fresh latent diffusion models on cached (observation
+conditioning, quantized latent) pairs from a trained Discrete Policy checkpoint, one per `--prediction_types`, and
+reports on held-out frames how often the sampled-then-snapped codes equal the VQ-VAE encoder's codes, and the action
+L1 of decoding them (vs the L1 of predicting zeros). No data loader in the loop, so it runs in minutes on a CPU.
+
+    python examples/stage2_probe.py --policy_path <run>/checkpoints/last/pretrained_model \
+        --dataset_root outputs/bench/tier_s/data/mt10 --steps 1000 [--prediction_types epsilon,sample]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+
+def main() -> None:
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.datasets.factory import resolve_delta_timestamps
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from lerobot_discrete_policy import DiscretePolicy
+    from lerobot_discrete_policy.latent_diffusion import LatentDiffusion
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--policy_path", required=True)
+    parser.add_argument("--dataset_repo_id", default="local/metaworld")
+    parser.add_argument("--dataset_root", required=True)
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--batch_size", type=int, default=64)
+    parser.add_argument("--lr", type=float, default=1e-3)
+    parser.add_argument("--every", type=int, default=3, help="use every n-th frame")
+    parser.add_argument("--prediction_types", default="epsilon,sample")
+    parser.add_argument("--clip_x0", type=float, default=None, help="clip DDIM's x_0 estimate to [-R, R]")
+    parser.add_argument("--out", type=Path, help="append one JSON line per objective here (BENCHMARKS.md reads it)")
+    args = parser.parse_args()
+    torch.manual_seed(0)
+
+    cfg = PreTrainedConfig.from_pretrained(args.policy_path)
+    cfg.pretrained_path = args.policy_path
+    meta = LeRobotDatasetMetadata(args.dataset_repo_id, root=args.dataset_root)
+    ds = LeRobotDataset(args.dataset_repo_id, root=args.dataset_root,
+                        delta_timestamps=resolve_delta_timestamps(cfg, meta))
+    policy = DiscretePolicy.from_pretrained(args.policy_path, config=cfg).eval()
+    pre, _ = make_pre_post_processors(cfg, pretrained_path=args.policy_path)
+    cond, z, codes, actions, tokens = [], [], [], [], []
+    frames = np.arange(0, len(ds), args.every)
+    with torch.no_grad():
+        for i in range(0, len(frames), 256):
+            batch = pre(torch.utils.data.default_collate([ds[int(j)] for j in frames[i : i + 256]]))
+            obs, c = policy._encode_observation(batch, policy._text_embedding(batch))
+            q = policy.vqvae.quantize_chunk(batch["action"], batch.get("observation.state"))
+            cond.append(c), z.append(q.z_q), codes.append(q.indices), actions.append(batch["action"])
+            tokens.append(obs.tokens)
+    cond, z, codes, actions, tokens = map(torch.cat, (cond, z, codes, actions, tokens))
+    held = torch.arange(len(cond)) % 10 == 0
+    train_idx, test_idx = torch.where(~held)[0], torch.where(held)[0][:256]
+    print(f"{len(cond)} frames cached ({int(held.sum())} held out)")
+    for prediction_type in args.prediction_types.split(","):
+        c = copy.deepcopy(cfg)
+        c.prediction_type = prediction_type
+        model = LatentDiffusion(c, cond.shape[1])
+        if args.clip_x0 is not None:
+            model.noise_scheduler.register_to_config(clip_sample=True, clip_sample_range=args.clip_x0)
+        opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
+        g = torch.Generator().manual_seed(0)
+        start = time.perf_counter()
+        for _ in range(args.steps):
+            b = train_idx[torch.randint(len(train_idx), (args.batch_size,), generator=g)]
+            loss = model.loss(z[b], cond[b])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        model.eval()
+        with torch.no_grad():
+            z_h = model.sample(cond[test_idx])
+            snapped = policy.vqvae.quantizer.nearest_code(z_h)
+            pred = policy.vqvae.decoder(policy.vqvae.quantizer.snap(z_h), tokens[test_idx])
+        row = {"prediction_type": prediction_type, "clip_x0": args.clip_x0, "steps": args.steps, "batch_size": args.batch_size, "lr": args.lr,
+               "last_loss": round(loss.item(), 4),
+               "code_agreement": round((snapped == codes[test_idx]).float().mean().item(), 4),
+               "action_l1": round((pred - actions[test_idx]).abs().mean().item(), 4),
+               "zero_action_l1": round(actions[test_idx].abs().mean().item(), 4),
+               "z_h_std": round(z_h.std().item(), 3), "code_std": round(z[test_idx].std().item(), 3),
+               "command": "python examples/stage2_probe.py " + " ".join(sys.argv[1:]),
+               "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+        if args.out:
+            with args.out.open("a") as f:
+                f.write(json.dumps(row) + "\n")
+        print(f"{prediction_type:8s} {args.steps} steps ({time.perf_counter() - start:.0f} s): last loss {loss.item():.3f}; "
+              f"held-out codes equal to the encoder's {(snapped == codes[test_idx]).float().mean():.1%}; action L1 "
+              f"{(pred - actions[test_idx]).abs().mean():.3f} (zeros: {actions[test_idx].abs().mean():.3f}); "
+              f"z_h std {z_h.std():.2f} (codes: {z[test_idx].std():.2f})", flush=True)
+
+
+if __name__ == "__main__":
+    main()
