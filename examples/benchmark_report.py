@@ -278,6 +278,13 @@ the harness command named next to it); do not edit by hand.
 
 ## Speed (two 224x224 cameras, batch 1, random weights)
 
+Setups: `discrete (paper size)` = the defaults (EfficientNet-B3, a random-weight DistilBERT-base with BERT's uncased
+tokenizer, hidden 512, encoder 4 / decoder 7 layers, codebook 1024 x 128, 8 latent tokens, chunk 32 of which 16 are
+executed, DDIM-10, UNet [256,512,1024]); `discrete (CPU flag set)` = examples/cpu_policy_flags.sh with the offline
+MiniLM; LeRobot's policies at their 0.6.1 defaults (ResNet18 backbones for `diffusion` and `act`, CLIP ViT-B/16's
+architecture for `multi_task_dit`), random weights. Per executed action = all `select_action` calls of the rollout
+(chunk-predicting and queue-popping) divided by their number.
+
 {speed_table(speed)}
 ## Stage-2 objective probe (Tier S MT10 `discrete` seed-1 checkpoint, cached latents, 1 in 10 frames held out)
 
