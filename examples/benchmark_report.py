@@ -204,6 +204,23 @@ def probe_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def composition_table(path: Path) -> str:
+    if not path.exists():
+        return "Not measured yet: `examples/skill_composition.sh`.\n"
+    d = json.loads(path.read_text())
+    rows = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
+    own = [r for r in rows if r["tasks"] == "mt10" and d["checkpoint"].startswith(
+        f"outputs/bench/tier_s/mt10/{r['policy']}/seed{r['seed']}/")]
+    out = [f"Instruction \"{d['instruction']}\" (never seen in training), checkpoint `{d['checkpoint']}`, "
+           "10 episodes per scene, eval seed 1000:\n", "| scene | success of the scene's own task | with its own "
+           "instruction (same checkpoint, Tier S table) |", "|---|---|---|"]
+    for task, v in d["success"].items():
+        ref = f"{own[0]['per_task_success'][task]:.0f} %" if own and task in own[0]["per_task_success"] else "n/a"
+        out.append(f"| {task} | {v:.0f} % | {ref} |")
+    out.append(f"\n{d['date']}: `{d.get('command', 'examples/skill_composition.sh')}`; the env scores only the scene's own task, so \"did both\" cannot be observed.\n")
+    return "\n".join(out)
+
+
 def missing(rows: list[dict], speed: list[dict]) -> list[str]:
     gaps = []
     sets = {r["tasks"] for r in rows}
@@ -292,6 +309,9 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 ## Latent space (Tier S, MT10 models; issue 5)
 
 {latent_table(args.latents)}
+## Skill composition (paper §Skill Composition)
+
+{composition_table(RESULTS / "skill_composition.json")}
 ## Not measured yet
 
 """ + "\n".join(f"- {g}" for g in missing(rows, speed)) + "\n"
