@@ -24,6 +24,7 @@ FIGURES = REPO / "examples" / "figures"
 PEER_NOTES = {
     "discrete": "this plugin, CPU flag set (epsilon prediction, the paper's objective)",
     "discrete:x0": "CPU flag set + `--policy.prediction_type=sample` (the denoiser predicts z_0)",
+    "discrete:x0_no_restarts": "as `discrete:x0` + `--policy.dead_code_threshold=0` (no dead-code restarts)",
     "diffusion": "no language input",
     "act": "no language input",
     "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
@@ -64,7 +65,7 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
             summary[(tier, tasks)][policy] = (statistics.mean(means), spread, len(runs))
             note = PEER_NOTES.get(policy, PEER_NOTES.get(policy.split(":")[0], ""))
             if runs[0].get("codes_in_use") is not None:
-                note += (f"; codes in use {runs[0]['codes_in_use']}/{runs[0]['codebook_size']}, perplexity "
+                note += (f"; seed {runs[0]['seed']}: codes in use {runs[0]['codes_in_use']}/{runs[0]['codebook_size']}, perplexity "
                          f"{runs[0]['perplexity']}, stage-1 L1 {runs[0]['stage1_l1']}")
             cells = [f"`{policy}`", *(f"{v:.0f}" for v in per_task), f"**{statistics.mean(means):.1f}**", spread,
                      ",".join(str(r["seed"]) for r in runs), f"{statistics.mean(r['train_s'] for r in runs):.0f}",
@@ -237,9 +238,9 @@ def missing(rows: list[dict], speed: list[dict]) -> list[str]:
         gaps.append("3 training seeds (only 1-2 for: " + ", ".join(few) + ")")
     if len(sets) < 3:
         gaps.append("nested task sets for success vs number of tasks (2 -> 5 -> 10)")
-    if not any(":" in r["policy"] for r in rows):
+    if not any(r["policy"].startswith("discrete:ablation") for r in rows):
         gaps.append("the paper's Table 5 ablations (chunk 16/32, codebook 256/512/1024, latent dim 32/64/128, "
-                    "latent tokens 1/8/16); the harness runs them with `--variant NAME='<flags>'`")
+                    "latent tokens 1/8/16); the harness runs them with `--variant ablation_NAME='<flags>'`")
     gaps.append("Tier V (vision): no run yet (an hour per policy on this CPU)")
     gaps.append("`vqbet`: LeRobot's VQ-BeT takes exactly one camera and no state-only input, so no Tier S row")
     if not speed:
@@ -321,8 +322,9 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
     if README_START in text and summary:
         lines = []
         for (tier, tasks), pol in summary.items():
-            cells = ", ".join(f"`{p}` {m:.1f} %" for p, (m, _, _) in sorted(pol.items(), key=lambda kv: -kv[1][0]))
-            lines.append(f"- Tier {tier} `{tasks}` (mean success, {next(iter(pol.values()))[2]} seed(s)): {cells}")
+            cells = ", ".join(f"`{p}` {m:.1f} % ({n} seed{'s' * (n > 1)})"
+                              for p, (m, _, n) in sorted(pol.items(), key=lambda kv: -kv[1][0]))
+            lines.append(f"- Tier {tier} `{tasks}`, mean success over tasks: {cells}")
         block = README_START + "\n" + "\n".join(lines) + "\n(copied from BENCHMARKS.md by examples/benchmark_report.py)\n" + README_END
         text = re.sub(re.escape(README_START) + ".*?" + re.escape(README_END), lambda _: block, text, flags=re.S)
         readme.write_text(text)
