@@ -33,7 +33,9 @@ import argparse
 import json
 import os
 import platform
+import re
 import shlex
+import shutil
 import subprocess
 import sys
 import threading
@@ -123,8 +125,6 @@ def per_task_success(eval_info: dict, tasks: str) -> dict[str, float]:
 def codebook_stats(run_dir: Path) -> dict:
     """Discrete Policy only: codebook health at the end of training (codebook_health.json next to the weights) and
     the VQ-VAE's reconstruction L1 at the last logged stage-1 step (train.log)."""
-    import re
-
     health = run_dir / "train" / "checkpoints" / "last" / "pretrained_model" / "codebook_health.json"
     if not health.exists():
         return {}
@@ -157,8 +157,6 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
         "--eval.use_async_envs=false", f"--seed={EVAL_SEED}", f"--output_dir={eval_dir}",
     ]
     run_dir.mkdir(parents=True, exist_ok=True)
-    import shutil
-
     shutil.rmtree(train_dir, ignore_errors=True)
     shutil.rmtree(eval_dir, ignore_errors=True)
     train_s = run_logged(train_cmd, run_dir / "train.log", env)
