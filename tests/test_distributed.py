@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import os
 import socket
+import time
+import warnings
+from datetime import timedelta
 
 import pytest
 import torch
@@ -56,7 +59,9 @@ def _stats_latents() -> torch.Tensor:
 
 
 def _rank_main(rank: int, world: int, port: int, text_encoder: str, out_dir: str, kw: dict) -> None:
-    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=world)
+    # A bounded rendezvous: a rank that never arrives fails the run instead of blocking the other one forever.
+    dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=world,
+                            timeout=timedelta(seconds=120))
     torch.set_num_threads(1)
     inner = _policy(text_encoder, **kw)
     ddp = DistributedDataParallel(inner, find_unused_parameters=True)  # what accelerate/lerobot-train use
@@ -90,12 +95,36 @@ def _rank_main(rank: int, world: int, port: int, text_encoder: str, out_dir: str
     dist.destroy_process_group()
 
 
-def _run_ddp(text_encoder: str, tmp_path, **kw) -> dict:
+def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    mp.start_processes(_rank_main, args=(2, port, text_encoder, str(tmp_path), kw), nprocs=2, start_method="spawn")
-    return torch.load(tmp_path / "ddp.pt", weights_only=False)
+        return s.getsockname()[1]
+
+
+def _run_ddp(text_encoder: str, tmp_path, deadline_s: float = 420.0, attempts: int = 2, **kw) -> dict:
+    """Runs `_rank_main` on 2 spawned ranks. Once (2026-12-14, fresh-clone CI) one spawned rank vanished before the
+    rendezvous and the other waited forever; so each attempt has a deadline, and a rendezvous that fails (not a
+    failed assertion inside a rank) is retried once on a fresh port, with a warning."""
+    for attempt in range(1, attempts + 1):
+        ctx = mp.start_processes(_rank_main, args=(2, _free_port(), text_encoder, str(tmp_path), kw), nprocs=2,
+                                 start_method="spawn", join=False)
+        start = time.monotonic()
+        try:
+            while not ctx.join(timeout=5):
+                if time.monotonic() - start > deadline_s:
+                    raise TimeoutError(f"the 2 ranks did not finish within {deadline_s:.0f} s")
+            return torch.load(tmp_path / "ddp.pt", weights_only=False)
+        except (TimeoutError, mp.ProcessRaisedException, mp.ProcessExitedException) as e:
+            for p in ctx.processes:
+                if p.is_alive():
+                    p.kill()
+            rendezvous = isinstance(e, TimeoutError) or any(
+                s in str(e) for s in ("DistStoreError", "timed out", "Connection", "Timeout")
+            )
+            if attempt == attempts or not rendezvous or (tmp_path / "ddp.pt").exists():
+                raise
+            warnings.warn(f"DDP rendezvous failed ({type(e).__name__}: {str(e)[-300:]}); retrying on a fresh port")
+    raise AssertionError("unreachable")
 
 
 def test_ranks_stay_identical_through_both_stages(text_encoder_path, tmp_path):
