@@ -67,11 +67,12 @@ def build(policy_type: str, overrides: dict):
     cfg.input_features = {k: PolicyFeature(FeatureType.VISUAL, (3, 224, 224)) for k in CAMERAS}
     cfg.input_features["observation.state"] = PolicyFeature(FeatureType.STATE, (4,))
     cfg.output_features = {"action": PolicyFeature(FeatureType.ACTION, (4,))}
-    stats = {k: {"mean": torch.zeros(f.shape[:1] + (1, 1) * (len(f.shape) == 3)),
-                 "std": torch.ones(f.shape[:1] + (1, 1) * (len(f.shape) == 3)),
-                 "min": -torch.ones(f.shape[:1] + (1, 1) * (len(f.shape) == 3)),
-                 "max": torch.ones(f.shape[:1] + (1, 1) * (len(f.shape) == 3))}
-             for k, f in {**cfg.input_features, **cfg.output_features}.items()}
+    def unit_stats(shape: tuple[int, ...]) -> dict:
+        # Per channel for images (C, 1, 1), per dimension for vectors: identity normalization.
+        s = shape[:1] + (1, 1) * (len(shape) == 3)
+        return {"mean": torch.zeros(s), "std": torch.ones(s), "min": -torch.ones(s), "max": torch.ones(s)}
+
+    stats = {k: unit_stats(tuple(f.shape)) for k, f in {**cfg.input_features, **cfg.output_features}.items()}
     policy = get_policy_class(policy_type)(cfg)
     pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
     return cfg, policy, pre, post
