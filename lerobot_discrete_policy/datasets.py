@@ -8,6 +8,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 COMPLETE_MARKER = ".complete"
@@ -16,6 +17,17 @@ COMPLETE_MARKER = ".complete"
 def is_complete(root: str | Path) -> bool:
     """True when `root` holds a dataset written to the end by `write_dataset`."""
     return (Path(root) / COMPLETE_MARKER).is_file()
+
+
+def resize_frame(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(H, W, 3) uint8 -> (*size, 3) uint8 with the antialiased bilinear resize the policy applies to eval frames
+    (`--policy.resize_images_to`), so frames stored downsampled match what the policy sees of full-size ones."""
+    import torch
+
+    from .observation_encoder import resize_images
+
+    t = resize_images(torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1)[None].float() / 255.0, tuple(size))
+    return (t[0].permute(1, 2, 0).clamp(0, 1) * 255).round().to(torch.uint8).numpy()
 
 
 def write_dataset(

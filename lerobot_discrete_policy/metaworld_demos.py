@@ -26,11 +26,9 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-import torch
 
-from .datasets import is_complete, write_dataset
+from .datasets import is_complete, resize_frame, write_dataset
 from .metaworld_env import MetaworldCamerasEnv
-from .observation_encoder import resize_images
 
 LEROBOT_METAWORLD_FPS = 80  # lerobot.envs.configs.MetaworldEnv.fps
 LEROBOT_RENDER_SIZE = 480  # lerobot's MetaworldEnv renders 480x480
@@ -65,11 +63,6 @@ def resolve_tasks(spec: str) -> list[str]:
     return [t for tasks in resolve_groups(spec).values() for t in tasks]
 
 
-def _resize(image: np.ndarray, size: int) -> np.ndarray:
-    t = resize_images(torch.from_numpy(image).permute(2, 0, 1)[None].float() / 255.0, (size, size))
-    return (t[0].permute(1, 2, 0).clamp(0, 1) * 255).round().to(torch.uint8).numpy()
-
-
 LAYOUTS = ("lerobot", "cameras", "state")
 
 
@@ -87,7 +80,7 @@ def make_demo_env(
 
 def _frame(obs: dict, layout: str, image_size: int) -> dict:
     if layout == "lerobot":
-        frame = {"observation.image": _resize(obs["pixels"]["corner2"], image_size)}
+        frame = {"observation.image": resize_frame(obs["pixels"]["corner2"], (image_size, image_size))}
     else:
         frame = {f"observation.images.{cam}": img for cam, img in obs.get("pixels", {}).items()}
     frame["observation.state"] = obs["agent_pos"].astype(np.float32)

@@ -165,3 +165,31 @@ def test_state_only_train_then_lerobot_eval_without_cameras(tmp_path, text_encod
          f"--output_dir={out}"])
     info = json.loads((out / "eval_info.json").read_text())
     assert set(info["per_group"]) == {"reach-v3", "drawer-close-v3"} and info["overall"]["n_episodes"] == 4
+
+
+def test_aloha_lerobot_layout_trains_then_runs_under_stock_lerobot_eval_aloha(tmp_path, text_encoder_path):
+    """A bimanual checkpoint trained on the `lerobot` layout of `aloha_demos` (top camera stored downsampled,
+    gym-aloha's task name as the instruction) runs under LeRobot's own `--env.type=aloha` (480x640 frames, resized
+    by the policy), and a four-camera one under the plugin's `aloha_cameras`."""
+    from lerobot_discrete_policy.aloha_demos import generate
+
+    data = tmp_path / "aloha"
+    generate(["transfer_cube"], 1, data, layout="lerobot", height=24, width=32)
+    train(tmp_path / "train", data, text_encoder_path, steps=3, vqvae_steps=2, repo_id="local/aloha")
+    out = tmp_path / "eval"
+    run(["lerobot-eval", f"--policy.path={tmp_path / 'train/checkpoints/last/pretrained_model'}",
+         "--env.type=aloha", "--env.task=AlohaTransferCube-v0", "--env.episode_length=4", "--eval.n_episodes=1",
+         "--eval.batch_size=1", f"--output_dir={out}"])
+    info = json.loads((out / "eval_info.json").read_text())
+    assert info["overall"]["n_episodes"] == 1 and "pc_success" in info["overall"]
+
+    data4 = tmp_path / "aloha4"
+    generate(["transfer_cube"], 1, data4, height=12, width=16)
+    train(tmp_path / "train4", data4, text_encoder_path, steps=3, vqvae_steps=2, repo_id="local/aloha")
+    out4 = tmp_path / "eval4"
+    run(["lerobot-eval", f"--policy.path={tmp_path / 'train4/checkpoints/last/pretrained_model'}",
+         "--env.type=aloha_cameras", "--env.task=transfer_cube,insertion", "--env.observation_height=12",
+         "--env.observation_width=16", "--env.episode_length=4", "--eval.n_episodes=1", "--eval.batch_size=1",
+         f"--output_dir={out4}"])
+    info4 = json.loads((out4 / "eval_info.json").read_text())
+    assert info4["overall"]["n_episodes"] == 2
