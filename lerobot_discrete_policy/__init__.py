@@ -2,6 +2,7 @@
 
 from .aloha_env import AlohaCamerasEnvConfig
 from .configuration_discrete import DiscreteConfig
+from .kitchen_env import FrankaKitchenEnvConfig
 from .metaworld_env import MetaworldCamerasEnvConfig
 from .modeling_discrete import DiscretePolicy
 from .processor_discrete import make_discrete_pre_post_processors
@@ -12,6 +13,7 @@ __all__ = [
     "DiscreteConfig",
     "DiscretePolicy",
     "DiscreteTwoStageSchedulerConfig",
+    "FrankaKitchenEnvConfig",
     "MetaworldCamerasEnvConfig",
     "make_discrete_pre_post_processors",
 ]
