@@ -222,6 +222,27 @@ def composition_table(path: Path) -> str:
     return "\n".join(out)
 
 
+def embodiment_table(rows: list[dict]) -> str:
+    if not rows:
+        return "Not measured yet: `EMBODIMENT=aloha|kitchen bash examples/embodiment_job.sh`.\n"
+    out = []
+    for (embodiment, tasks) in sorted({(r["embodiment"], r["tasks"]) for r in rows}):
+        group = [r for r in rows if (r["embodiment"], r["tasks"]) == (embodiment, tasks)]
+        names = list(group[0]["per_task_success"])
+        out += [f"**{embodiment}** (`{tasks}`), {group[0]['episodes_per_task']} episodes per task, eval seed 1000:\n",
+                "| policy | " + " | ".join(names) + " | mean | steps x batch | train s | eval s |",
+                "|---" * (len(names) + 5) + "|",
+                "| scripted expert (demo generation) | " + " | ".join(
+                    f"{group[0]['expert_success'][t]:.0f} %" if group[0]["expert_success"].get(t) is not None
+                    else "n/a" for t in names) + " | | | | |"]
+        for r in sorted(group, key=lambda r: -r["mean_success"]):
+            out.append(f"| `{r['policy']}` | " + " | ".join(f"{r['per_task_success'][t]:.0f} %" for t in names)
+                       + f" | {r['mean_success']:.1f} % | {r['steps']} x {r['batch_size']} | "
+                       f"{r['train_s'] or 0:.0f} | {r['eval_s'] or 0:.0f} |")
+        out.append("\n" + "; ".join(sorted({f"{r['date']} at {r['commit']}: `{r['command']}`" for r in group})) + "\n")
+    return "\n".join(out)
+
+
 def missing(rows: list[dict], speed: list[dict]) -> list[str]:
     gaps = []
     sets = {r["tasks"] for r in rows}
@@ -313,6 +334,18 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 ## Skill composition (paper §Skill Composition)
 
 {composition_table(RESULTS / "skill_composition.json")}
+## Franka and bimanual embodiments in simulation (issue 6)
+
+Scripted-expert demonstrations (20 successful episodes per task; the expert row is its success over every episode
+it was tried on), stock `lerobot-train` for each policy on the same data, steps, batch and seed, stock
+`lerobot-eval` on this plugin's env for the embodiment (the dataset's own cameras and resolution). `aloha`:
+gym-aloha's bimanual ViperX scene, four cameras (top, angle, both wrists) at 48x64, 14-D joint-position actions,
+400-step episodes (`aloha_demos`, `--env.type=aloha_cameras`). `kitchen`: FrankaKitchen DROID-style, two external
+cameras at 64x64, 9-D joint state, 7-D end-effector velocity actions, 160-step episodes (`kitchen_demos`,
+`--env.type=franka_kitchen`). Discrete Policy: the CPU flag set + `--policy.prediction_type=sample`; ACT: the
+MetaWorld benchmarks' size class, no pretrained backbone.
+
+{embodiment_table(_load(RESULTS / "embodiments.jsonl"))}
 ## Not measured yet
 
 """ + "\n".join(f"- {g}" for g in missing(rows, speed)) + "\n"

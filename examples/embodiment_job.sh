@@ -37,7 +37,9 @@ DATA=${DATA:-$OUT/data_$NAME}
 IMAGE_SIZE=$HEIGHT
 source examples/cpu_policy_flags.sh
 
-"${DEMOS[@]}" --tasks "$TASKS" --episodes "$EPISODES" --root "$DATA"
+if [ ! -f "$DATA.demos.log" ] || [ ! -f "$DATA/.complete" ]; then
+  "${DEMOS[@]}" --tasks "$TASKS" --episodes "$EPISODES" --root "$DATA" 2>&1 | tee "$DATA.demos.log"
+fi
 
 flags() {
   local common=(--policy.push_to_hub=false --policy.device=cpu)
@@ -72,4 +74,6 @@ for policy in $POLICIES; do
   fi
   echo "$policy:"
   python examples/success_table.py "$run/eval/eval_info.json" "$TASKS"
+  python examples/embodiment_result.py --embodiment "$EMBODIMENT" --policy "$policy" --tasks "$TASKS" --run "$run" \
+    --demos_log "$DATA.demos.log" --command "EMBODIMENT=$EMBODIMENT TASKS='$TASKS' EPISODES=$EPISODES STEPS=$STEPS BATCH_SIZE=$BATCH_SIZE POLICIES=$policy bash examples/embodiment_job.sh"
 done

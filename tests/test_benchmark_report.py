@@ -5,7 +5,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 
-from benchmark_report import missing, speed_table, success_tables  # noqa: E402
+from benchmark_report import embodiment_table, missing, speed_table, success_tables  # noqa: E402
 
 
 def _row(policy, seed, a, b):
@@ -43,3 +43,19 @@ def test_speed_ratios_are_computed_from_the_rows():
     assert "**100.0x** faster than LeRobot's default Diffusion Policy (target: 100x: met)" in md
     assert "**5.0x** ACT's time (target: within 3x: missed)" in md
     assert "stage 1 2.00x, stage 2 4.00x" in md
+
+
+def test_embodiment_table_shows_expert_and_policies_per_task():
+    common = {"embodiment": "kitchen", "tasks": "light switch,slide cabinet", "episodes_per_task": 10, "steps": 100,
+              "batch_size": 8, "train_s": 5.0, "eval_s": 6.0, "commit": "c", "date": "d", "command": "job",
+              "expert_success": {"light switch": 100.0, "slide cabinet": 50.0}}
+    rows = [{**common, "policy": "act", "per_task_success": {"light switch": 20.0, "slide cabinet": 0.0},
+             "mean_success": 10.0},
+            {**common, "policy": "discrete", "per_task_success": {"light switch": 90.0, "slide cabinet": 40.0},
+             "mean_success": 65.0}]
+    md = embodiment_table(rows)
+    assert "| scripted expert (demo generation) | 100 % | 50 % | | | | |" in md
+    lines = md.splitlines()
+    discrete = lines.index("| `discrete` | 90 % | 40 % | 65.0 % | 100 x 8 | 5 | 6 |")
+    assert discrete < lines.index("| `act` | 20 % | 0 % | 10.0 % | 100 x 8 | 5 | 6 |")  # best first
+    assert embodiment_table([]).startswith("Not measured yet")

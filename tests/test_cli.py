@@ -193,3 +193,19 @@ def test_aloha_lerobot_layout_trains_then_runs_under_stock_lerobot_eval_aloha(tm
          f"--output_dir={out4}"])
     info4 = json.loads((out4 / "eval_info.json").read_text())
     assert info4["overall"]["n_episodes"] == 2
+
+
+def test_franka_kitchen_droid_layout_trains_then_runs_under_lerobot_eval(tmp_path, text_encoder_path):
+    """Two external cameras, 9-D joint state, 7-D end-effector actions: trained by stock lerobot-train, evaluated by
+    stock lerobot-eval on the plugin's franka_kitchen env, one episode per sub-task."""
+    from lerobot_discrete_policy.kitchen_demos import generate
+
+    data = tmp_path / "kitchen"
+    generate(["slide cabinet", "light switch"], 1, data, image_size=16)
+    train(tmp_path / "train", data, text_encoder_path, steps=3, vqvae_steps=2, repo_id="local/franka_kitchen")
+    out = tmp_path / "eval"
+    run(["lerobot-eval", f"--policy.path={tmp_path / 'train/checkpoints/last/pretrained_model'}",
+         "--env.type=franka_kitchen", "--env.task=slide cabinet,light switch", "--env.image_size=16",
+         "--env.episode_length=4", "--eval.n_episodes=1", "--eval.batch_size=1", f"--output_dir={out}"])
+    info = json.loads((out / "eval_info.json").read_text())
+    assert info["overall"]["n_episodes"] == 2
