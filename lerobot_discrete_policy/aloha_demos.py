@@ -19,15 +19,14 @@ Both record `observation.state` (14-D joint positions + normalized grippers) and
 from __future__ import annotations
 
 import argparse
-import time
-from collections.abc import Iterator
+import itertools
 from pathlib import Path
 
 import numpy as np
 
 from .aloha_env import CAMERAS, FOUR_CAMERAS, FPS, INSTRUCTIONS, SUCCESS_REWARD, AlohaCamerasEnv, make_dm_env
 from .aloha_env import resolve_task
-from .datasets import is_complete, resize_frame, write_dataset
+from .datasets import demos_cli, resize_frame, write_expert_demonstrations
 
 EPISODE_LENGTH = 400  # ACT's simulated episodes; LeRobot's aloha env truncates at 400 too
 LAYOUTS = ("cameras", "lerobot")
@@ -266,42 +265,25 @@ def generate(
 ) -> dict[str, float]:
     """Writes `episodes` successful expert episodes per task; returns the expert's success rate per task (over
     every episode tried, failures included)."""
-    from tqdm import tqdm
-
     if layout not in LAYOUTS:
         raise ValueError(f"layout={layout!r} must be one of {LAYOUTS}.")
     tasks = [resolve_task(t) for t in tasks]
     cameras = list(cameras or FOUR_CAMERAS)
-    success_rate: dict[str, float] = {}
-    start, n_frames = time.perf_counter(), 0
 
-    def all_episodes() -> Iterator[Iterator[dict]]:
-        nonlocal n_frames
-        for task_idx, task in enumerate(tasks):
-            env = AlohaCamerasEnv(task, tuple(cameras) if layout == "cameras" else ("top",), height, width)
-            instruction = task if layout == "lerobot" else INSTRUCTIONS[task]
-            kept = tried = 0
-            with tqdm(total=episodes, desc=f"{task} demos") as bar:
-                while kept < episodes:
-                    if tried >= 3 * episodes:
-                        raise RuntimeError(f"The {task} expert succeeded only {kept}/{tried} times; giving up.")
-                    ep_seed = seed + 10_000 * task_idx + tried
-                    frames, ok = replay(
-                        env, expert_actions(task, ep_seed, episode_length), ep_seed, layout, height, width
-                    )
-                    tried += 1
-                    if ok:
-                        kept += 1
-                        n_frames += len(frames)
-                        bar.update(1)
-                        yield ({**f, "task": instruction} for f in frames)
-            success_rate[task] = kept / tried
+    def attempts(task_idx: int, task: str):
+        env = AlohaCamerasEnv(task, tuple(cameras) if layout == "cameras" else ("top",), height, width)
+        try:
+            for tried in itertools.count():
+                ep_seed = seed + 10_000 * task_idx + tried
+                yield replay(env, expert_actions(task, ep_seed, episode_length), ep_seed, layout, height, width)
+        finally:
             env.close()
 
-    write_dataset(root, repo_id, FPS, dataset_features(layout, cameras, height, width), all_episodes(), "aloha")
-    elapsed = time.perf_counter() - start
-    print(f"{n_frames} frames in {elapsed:.0f} s ({n_frames / elapsed:.0f} frames/s including dataset writing)")
-    return success_rate
+    instructions = {task: task if layout == "lerobot" else INSTRUCTIONS[task] for task in tasks}
+    features = dataset_features(layout, cameras, height, width)
+    return write_expert_demonstrations(
+        root, repo_id, FPS, features, instructions, attempts, episodes, max_tries_per_episode=3, robot_type="aloha"
+    )
 
 
 def main() -> None:
@@ -317,12 +299,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repo_id", default="local/aloha")
     args = parser.parse_args()
-    if is_complete(args.root):
-        print(f"{args.root} already holds a complete dataset; nothing to do (delete it to regenerate).")
-        return
-    if args.root.exists():
-        raise SystemExit(f"{args.root} exists but is not a complete dataset written by this tool; remove it.")
-    rates = generate(
+    demos_cli(args.root, lambda: generate(
         [t.strip() for t in args.tasks.split(",") if t.strip()],
         args.episodes,
         args.root,
@@ -333,10 +310,7 @@ def main() -> None:
         args.seed,
         args.repo_id,
         args.episode_length,
-    )
-    for task, rate in rates.items():
-        print(f"expert success {task}: {rate:.0%}")
-    print(f"dataset written to {args.root}")
+    ))
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ normalized gripper), the instruction as `task_description`, and the 14-D joint-p
 
 Why not only LeRobot's `--env.type=aloha`: gym-aloha draws three 480x640 views through dm_control on every step
 (~280 ms per step here, ~2 min per 400-step episode) and gives one of them; this env draws only the cameras asked for,
-with one `mujoco.Renderer` (MSAA, shadows and reflections off), so a four-camera rig at 48x64 steps in ~15 ms. Both
+with one `CameraRig` (`rendering.py`), so a four-camera rig at 48x64 steps in ~30 ms. Both
 envs share the physics, so a checkpoint trained on the `lerobot` layout of `aloha_demos` runs under either.
 """
 
@@ -22,6 +22,8 @@ from gymnasium import spaces
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
+
+from .rendering import CameraRig
 
 # gym-aloha's task name (what LeRobot's `--env.type=aloha` passes a policy as its task) -> instruction.
 INSTRUCTIONS = {
@@ -86,34 +88,6 @@ def make_dm_env(task: str, end_effector: bool = False):
     )
 
 
-class CameraRig:
-    """Draws named cameras of a dm_control physics with one `mujoco.Renderer` (MSAA, shadows, reflections off)."""
-
-    def __init__(self, physics, cameras: tuple[str, ...], height: int, width: int):
-        import mujoco
-
-        unknown = [c for c in cameras if c not in CAMERAS]
-        if unknown:
-            raise ValueError(f"cameras={list(cameras)}: each must be one of {CAMERAS}.")
-        self.physics, self.cameras = physics, tuple(cameras)
-        physics.model.ptr.vis.quality.offsamples = 0
-        self._renderer = mujoco.Renderer(physics.model.ptr, height, width)
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
-
-    def render(self) -> dict[str, np.ndarray]:
-        """{camera: (height, width, 3) uint8}."""
-        frames = {}
-        for cam in self.cameras:
-            self._renderer._gl_context.make_current()
-            self._renderer.update_scene(self.physics.data.ptr, camera=cam)
-            frames[cam] = self._renderer.render().copy()
-        return frames
-
-    def close(self) -> None:
-        self._renderer.close()
-
-
 class AlohaCamerasEnv(gym.Env):
     """One gym-aloha task with its initial object poses seeded as gym-aloha seeds them, seen by `cameras`."""
 
@@ -155,7 +129,8 @@ class AlohaCamerasEnv(gym.Env):
     def _ensure_env(self) -> None:
         if self._env is None:
             self._env = make_dm_env(self.task)
-            self._rig = CameraRig(self._env.physics, self.cameras, self.height, self.width)
+            physics = self._env.physics
+            self._rig = CameraRig(physics.model.ptr, physics.data.ptr, self.cameras, self.height, self.width)
 
     @property
     def physics(self):

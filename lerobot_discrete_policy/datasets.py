@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import logging
 import shutil
-from collections.abc import Iterable, Iterator
+import time
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +68,70 @@ def write_dataset(
     (partial / COMPLETE_MARKER).touch()
     partial.rename(root)
     return root
+
+
+Attempts = Iterator[tuple[list[dict[str, Any]], bool]]
+
+
+def write_expert_demonstrations(
+    root: str | Path,
+    repo_id: str,
+    fps: int,
+    features: dict[str, dict[str, Any]],
+    instructions: dict[str, str],
+    attempts: Callable[[int, str], Attempts],
+    episodes: int,
+    max_tries_per_episode: int,
+    robot_type: str | None = None,
+) -> dict[str, float]:
+    """The scripted-expert demo generators' common loop: for each task of `instructions` (task -> instruction),
+    draws attempts from `attempts(task_index, task)` (a generator of `(frames, success)` per seeded try, owning its
+    env: it is closed once the task has its demos) until `episodes` succeeded, and writes the successful ones with
+    `write_dataset`, each frame's `task` = the instruction. Returns the expert's success rate per task over every
+    try; gives up (RuntimeError, nothing written) when a task needs more than `max_tries_per_episode * episodes`."""
+    from tqdm import tqdm
+
+    rates: dict[str, float] = {}
+    n_frames, start = 0, time.perf_counter()
+
+    def episodes_of_all_tasks() -> Iterator[Iterator[dict[str, Any]]]:
+        nonlocal n_frames
+        for task_idx, (task, instruction) in enumerate(instructions.items()):
+            tries = attempts(task_idx, task)
+            kept = tried = 0
+            try:
+                with tqdm(total=episodes, desc=f"{task} demos") as bar:
+                    while kept < episodes:
+                        if tried >= max_tries_per_episode * episodes:
+                            raise RuntimeError(f"The {task} expert succeeded only {kept}/{tried} times; giving up.")
+                        frames, ok = next(tries)
+                        tried += 1
+                        if ok:
+                            kept += 1
+                            n_frames += len(frames)
+                            bar.update(1)
+                            yield ({**f, "task": instruction} for f in frames)
+            finally:
+                tries.close()
+            rates[task] = kept / tried
+
+    write_dataset(root, repo_id, fps, features, episodes_of_all_tasks(), robot_type)
+    elapsed = time.perf_counter() - start
+    print(f"{n_frames} frames in {elapsed:.0f} s ({n_frames / elapsed:.0f} frames/s including dataset writing)")
+    return rates
+
+
+def demos_cli(root: Path, generate: Callable[[], dict[str, float]]) -> None:
+    """The demo generators' command line: a complete dataset at `root` is kept, anything else there is refused,
+    otherwise `generate()` writes it and the expert's success per task is printed."""
+    if is_complete(root):
+        print(f"{root} already holds a complete dataset; nothing to do (delete it to regenerate).")
+        return
+    if root.exists():
+        raise SystemExit(f"{root} exists but is not a complete dataset written by this tool; remove it.")
+    for task, rate in generate().items():
+        print(f"expert success {task}: {rate:.0%}")
+    print(f"dataset written to {root}")
 
 
 def refuse_non_finite(meta: Any, keys: Iterable[str]) -> None:

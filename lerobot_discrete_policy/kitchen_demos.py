@@ -18,13 +18,12 @@ Layout (`--env.type=franka_kitchen` gives the same): `observation.images.left_ca
 from __future__ import annotations
 
 import argparse
-import time
-from collections.abc import Iterator
+import itertools
 from pathlib import Path
 
 import numpy as np
 
-from .datasets import is_complete, write_dataset
+from .datasets import demos_cli, write_expert_demonstrations
 from .kitchen_env import ACTION_DIM, CAMERAS, FPS, INSTRUCTIONS, MAX_LINEAR, STATE_DIM, FrankaKitchenCamerasEnv
 from .kitchen_env import resolve_task
 
@@ -144,36 +143,21 @@ def generate(
 ) -> dict[str, float]:
     """Writes `episodes` successful expert episodes per sub-task; returns the expert's success rate per sub-task
     (over every episode tried)."""
-    from tqdm import tqdm
-
     tasks = [resolve_task(t) for t in tasks]
     cameras = list(cameras or CAMERAS)
-    success_rate: dict[str, float] = {}
-    start, n_frames = time.perf_counter(), 0
 
-    def all_episodes() -> Iterator[Iterator[dict]]:
-        nonlocal n_frames
-        for task_idx, task in enumerate(tasks):
-            env = FrankaKitchenCamerasEnv(task, tuple(cameras), image_size, episode_length)
-            kept = tried = 0
-            with tqdm(total=episodes, desc=f"{task} demos") as bar:
-                while kept < episodes:
-                    if tried >= 3 * episodes:
-                        raise RuntimeError(f"The {task} expert succeeded only {kept}/{tried} times; giving up.")
-                    frames, ok = expert_episode(env, seed + 10_000 * task_idx + tried)
-                    tried += 1
-                    if ok:
-                        kept += 1
-                        n_frames += len(frames)
-                        bar.update(1)
-                        yield ({**f, "task": INSTRUCTIONS[task]} for f in frames)
-            success_rate[task] = kept / tried
+    def attempts(task_idx: int, task: str):
+        env = FrankaKitchenCamerasEnv(task, tuple(cameras), image_size, episode_length)
+        try:
+            for tried in itertools.count():
+                yield expert_episode(env, seed + 10_000 * task_idx + tried)
+        finally:
             env.close()
 
-    write_dataset(root, repo_id, FPS, dataset_features(cameras, image_size), all_episodes(), "franka")
-    elapsed = time.perf_counter() - start
-    print(f"{n_frames} frames in {elapsed:.0f} s ({n_frames / elapsed:.0f} frames/s including dataset writing)")
-    return success_rate
+    return write_expert_demonstrations(
+        root, repo_id, FPS, dataset_features(cameras, image_size), {t: INSTRUCTIONS[t] for t in tasks}, attempts,
+        episodes, max_tries_per_episode=3, robot_type="franka",
+    )
 
 
 def main() -> None:
@@ -187,12 +171,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repo_id", default="local/franka_kitchen")
     args = parser.parse_args()
-    if is_complete(args.root):
-        print(f"{args.root} already holds a complete dataset; nothing to do (delete it to regenerate).")
-        return
-    if args.root.exists():
-        raise SystemExit(f"{args.root} exists but is not a complete dataset written by this tool; remove it.")
-    rates = generate(
+    demos_cli(args.root, lambda: generate(
         [t for t in args.tasks.split(",") if t.strip()],
         args.episodes,
         args.root,
@@ -201,10 +180,7 @@ def main() -> None:
         args.seed,
         args.repo_id,
         args.episode_length,
-    )
-    for task, rate in rates.items():
-        print(f"expert success {task}: {rate:.0%}")
-    print(f"dataset written to {args.root}")
+    ))
 
 
 if __name__ == "__main__":

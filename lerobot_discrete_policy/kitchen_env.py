@@ -26,6 +26,8 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
+from .rendering import CameraRig
+
 # gymnasium-robotics' sub-task name -> instruction: the sub-tasks with a scripted expert (kitchen_demos). The
 # microwave expert's grasp slips (the door stops at ~-0.35 rad of the -0.45 needed), so it is not in the defaults.
 INSTRUCTIONS = {
@@ -95,10 +97,7 @@ class FrankaKitchenCamerasEnv(gym.Env):
         self._env = KitchenEnv(tasks_to_complete=[self.task], terminate_on_tasks_completed=False)
         self.model, self.data = self._env.model, self._env.data
         self._ee = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "end_effector")
-        self.model.vis.quality.offsamples = 0
-        self._renderer = mujoco.Renderer(self.model, self.image_size, self.image_size)
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        self._renderer = CameraRig(self.model, self.data, self.cameras, self.image_size, self.image_size)
 
     def site_pose(self, name: str = "end_effector") -> tuple[np.ndarray, np.ndarray]:
         """World position (3,) and rotation matrix (3, 3) of a site of the kitchen model."""
@@ -117,12 +116,7 @@ class FrankaKitchenCamerasEnv(gym.Env):
     def render_cameras(self) -> dict[str, np.ndarray]:
         """{camera: (image_size, image_size, 3) uint8}."""
         self._ensure_env()
-        frames = {}
-        for cam in self.cameras:
-            self._renderer._gl_context.make_current()
-            self._renderer.update_scene(self.data, camera=cam)
-            frames[cam] = self._renderer.render().copy()
-        return frames
+        return self._renderer.render()
 
     def _observation(self) -> dict[str, Any]:
         self._last_frames = self.render_cameras()

@@ -21,13 +21,12 @@ from __future__ import annotations
 
 import argparse
 import gc
-import time
-from collections.abc import Iterator
+import itertools
 from pathlib import Path
 
 import numpy as np
 
-from .datasets import is_complete, resize_frame, write_dataset
+from .datasets import demos_cli, resize_frame, write_expert_demonstrations
 from .metaworld_env import MetaworldCamerasEnv
 
 LEROBOT_METAWORLD_FPS = 80  # lerobot.envs.configs.MetaworldEnv.fps
@@ -131,42 +130,27 @@ def generate(
 ) -> dict[str, float]:
     """Writes `episodes` successful expert episodes per task; returns the expert's success rate per task."""
     from lerobot.envs.metaworld import TASK_DESCRIPTIONS, TASK_POLICY_MAPPING
-    from tqdm import tqdm
 
     if layout not in LAYOUTS:
         raise ValueError(f"layout={layout!r} must be one of {LAYOUTS}.")
     cameras = list(cameras or ["corner2", "corner3"])
-    success_rate: dict[str, float] = {}
-    n_frames = 0
-    start = time.perf_counter()
 
-    def all_episodes() -> Iterator[Iterator[dict]]:
-        nonlocal n_frames
-        for task_idx, task in enumerate(tasks):
-            env = make_demo_env(task, layout, cameras, image_size, environment_state, full_state)
-            expert = TASK_POLICY_MAPPING[task]()
-            kept = tried = 0
-            with tqdm(total=episodes, desc=f"{task} demos") as bar:
-                while kept < episodes:
-                    if tried >= 5 * episodes:
-                        raise RuntimeError(f"The {task} expert succeeded only {kept}/{tried} times; giving up.")
-                    frames, ok = expert_episode(env, expert, seed + 10_000 * task_idx + tried, layout, image_size)
-                    tried += 1
-                    if ok:
-                        kept += 1
-                        n_frames += len(frames)
-                        bar.update(1)
-                        yield ({**f, "task": TASK_DESCRIPTIONS[task]} for f in frames)
-            success_rate[task] = kept / tried
+    def attempts(task_idx: int, task: str):
+        env = make_demo_env(task, layout, cameras, image_size, environment_state, full_state)
+        expert = TASK_POLICY_MAPPING[task]()
+        try:
+            for tried in itertools.count():
+                yield expert_episode(env, expert, seed + 10_000 * task_idx + tried, layout, image_size)
+        finally:
             env.close()
             del env
             gc.collect()  # free the old GL context before the next env creates its own
 
     features = dataset_features(layout, cameras, image_size, environment_state, full_state)
-    write_dataset(root, repo_id, LEROBOT_METAWORLD_FPS, features, all_episodes())
-    elapsed = time.perf_counter() - start
-    print(f"{n_frames} frames in {elapsed:.0f} s ({n_frames / elapsed:.0f} frames/s including dataset writing)")
-    return success_rate
+    instructions = {task: TASK_DESCRIPTIONS[task] for task in tasks}
+    return write_expert_demonstrations(
+        root, repo_id, LEROBOT_METAWORLD_FPS, features, instructions, attempts, episodes, max_tries_per_episode=5
+    )
 
 
 def main() -> None:
@@ -182,12 +166,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repo_id", default="local/metaworld")
     args = parser.parse_args()
-    if is_complete(args.root):
-        print(f"{args.root} already holds a complete dataset; nothing to do (delete it to regenerate).")
-        return
-    if args.root.exists():
-        raise SystemExit(f"{args.root} exists but is not a complete dataset written by this tool; remove it.")
-    rates = generate(
+    demos_cli(args.root, lambda: generate(
         resolve_tasks(args.tasks),
         args.episodes,
         args.root,
@@ -198,10 +177,7 @@ def main() -> None:
         args.seed,
         args.repo_id,
         args.full_state,
-    )
-    for task, rate in rates.items():
-        print(f"expert success {task}: {rate:.0%}")
-    print(f"dataset written to {args.root}")
+    ))
 
 
 if __name__ == "__main__":

@@ -7,9 +7,8 @@ With no cameras it is a state-only env (nothing is rendered, no OpenGL needed); 
 `observation.state` is the whole 39-D MetaWorld observation (hand xyz + gripper are its first 4 entries), for
 policies that read `observation.state` only (LeRobot's `multi_task_dit`).
 
-Rendering: every camera is drawn by a `mujoco.Renderer` owned by the env (its own EGL context, made current on
-each render, so many envs in one process or in async workers each draw their own scene), with MSAA, shadows and
-reflections off — several times faster with software OpenGL.
+Rendering: every camera is drawn by the env's own `CameraRig` (`rendering.py`: one `mujoco.Renderer` with its own
+EGL context; MSAA, shadows and reflections off).
 """
 
 from __future__ import annotations
@@ -23,6 +22,8 @@ from gymnasium import spaces
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+
+from .rendering import CameraRig
 
 # Camera `corner2` as lerobot's MetaWorld env sets it up: moved, and its frames flipped on both axes.
 CORNER2_POS = (0.75, 0.075, 0.7)
@@ -85,26 +86,19 @@ class MetaworldCamerasEnv(gym.Env):
         env = mt1.train_classes[self.task]()
         env.set_task(mt1.train_tasks[0])
         env.model.cam_pos[mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_CAMERA, "corner2")] = CORNER2_POS
-        env.model.vis.quality.offsamples = 0  # no MSAA: ~5x faster software rendering
         env.reset()
         env._freeze_rand_vec = False  # randomize the initial state per reset, seeded by reset(seed=...)
         env.seeded_rand_vec = True
         self._env = env
         if self.cameras:
-            self._renderer = mujoco.Renderer(env.model, self.image_size, self.image_size)
-            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-            self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+            self._renderer = CameraRig(
+                env.model, env.data, self.cameras, self.image_size, self.image_size, flipped=FLIPPED_CAMERAS
+            )
 
     def render_cameras(self) -> dict[str, np.ndarray]:
         """{camera: (image_size, image_size, 3) uint8}."""
         self._ensure_env()
-        frames = {}
-        for cam in self.cameras:
-            self._renderer._gl_context.make_current()
-            self._renderer.update_scene(self._env.data, camera=cam)
-            img = self._renderer.render()
-            frames[cam] = np.ascontiguousarray(np.flip(img, (0, 1)) if cam in FLIPPED_CAMERAS else img)
-        return frames
+        return self._renderer.render()
 
     def render(self) -> np.ndarray:
         """The first camera's view of the current state (the frame `lerobot-eval` writes into its videos). A
