@@ -243,8 +243,18 @@ def embodiment_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def missing(rows: list[dict], speed: list[dict]) -> list[str]:
+def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None = None) -> list[str]:
     gaps = []
+    embodiments = embodiments or []
+    for name in ("aloha", "kitchen"):
+        have = {r["policy"] for r in embodiments if r["embodiment"] == name}
+        lacking = [p for p in ("discrete", "act", "diffusion") if p not in have]
+        if lacking:
+            gaps.append(f"embodiment `{name}`: no row for " + ", ".join(f"`{p}`" for p in lacking))
+    if not any(r["embodiment"] == "aloha" and "insertion" in r["tasks"] for r in embodiments):
+        gaps.append("ALOHA `insertion`: the scripted expert does not succeed yet (peg reaches the socket, not the pin), "
+                    "so no insertion data and no two-task ALOHA run")
+    gaps.append("LIBERO: hf-libero pins mujoco<3.4, this plugin mujoco==3.8.1 (a separate environment is needed)")
     sets = {r["tasks"] for r in rows}
     seeds = defaultdict(set)
     for r in rows:
@@ -348,7 +358,7 @@ MetaWorld benchmarks' size class, no pretrained backbone.
 {embodiment_table(_load(RESULTS / "embodiments.jsonl"))}
 ## Not measured yet
 
-""" + "\n".join(f"- {g}" for g in missing(rows, speed)) + "\n"
+""" + "\n".join(f"- {g}" for g in missing(rows, speed, _load(RESULTS / "embodiments.jsonl"))) + "\n"
     (REPO / "BENCHMARKS.md").write_text(doc)
     readme = REPO / "README.md"
     text = readme.read_text()

@@ -180,7 +180,7 @@ class FrankaKitchenCamerasEnv(gym.Env):
 @EnvConfig.register_subclass("franka_kitchen")
 @dataclass
 class FrankaKitchenEnvConfig(EnvConfig):
-    """`lerobot-eval --env.type=franka_kitchen --env.task="microwave,light switch,slide cabinet" ...`.
+    """`lerobot-eval --env.type=franka_kitchen --env.task="light switch,slide cabinet,bottom burner" ...`.
 
     Attributes:
         task: Comma list of FrankaKitchen sub-tasks with an instruction (`INSTRUCTIONS`); each one task of one
