@@ -1,4 +1,3 @@
-import gymnasium as gym
 import numpy as np
 import pytest
 from lerobot.envs.configs import EnvConfig
