@@ -6,8 +6,8 @@
 
 Reads per-task success from the run's `eval/eval_info.json`, the expert's success per task from the demo
 generator's log ("expert success <task>: N%"), wall times from the `train.log` / `eval.log` lines `/usr/bin/time`
-wrote, and the exact lerobot-train command from the run's `train_config.json`-adjacent log. Rewrites an existing line
-for the same (embodiment, tasks, policy).
+wrote, steps and batch size from the checkpoint's `train_config.json`, and records `--command` (the job command
+line that produced the run) as given. Rewrites an existing line for the same (embodiment, tasks, policy).
 """
 
 from __future__ import annotations
