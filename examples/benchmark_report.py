@@ -30,6 +30,24 @@ PEER_NOTES = {
     "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
 }
 README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
+ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
+# Table 5's factors: (name, lerobot-train flag, the paper's values)
+ABLATION_FACTORS = [
+    ("chunk size", "chunk_size", (16, 32)),
+    ("codebook size", "codebook_size", (256, 512, 1024)),
+    ("latent dim", "latent_dim", (32, 64, 128)),
+    ("latent tokens", "n_latent", (1, 8, 16)),
+]
+# The paper's Table 5 (MT-5, single Franka, real robot), success per task in %, for the "paper" column.
+PAPER_TABLE5 = {
+    ("chunk size", 16): (70, 85, 100, 60, 50), ("chunk size", 32): (85, 85, 100, 75, 60),
+    ("codebook size", 256): (60, 80, 90, 65, 50), ("codebook size", 512): (60, 90, 90, 65, 55),
+    ("codebook size", 1024): (80, 90, 100, 70, 60),
+    ("latent dim", 32): (50, 75, 85, 50, 55), ("latent dim", 64): (60, 75, 95, 70, 65),
+    ("latent dim", 128): (80, 90, 95, 70, 70),
+    ("latent tokens", 1): (60, 85, 95, 65, 55), ("latent tokens", 8): (80, 90, 100, 75, 75),
+    ("latent tokens", 16): (80, 90, 100, 70, 70),
+}
 
 
 def _short(task: str) -> str:
@@ -243,6 +261,130 @@ def embodiment_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def _policy_flag(cmd: str, key: str) -> int | None:
+    """The integer value a run's lerobot-train command gave `--policy.<key>` (the last one wins, as in draccus)."""
+    values = re.findall(rf"--policy\.{key}=(\d+)", cmd)
+    return int(values[-1]) if values else None
+
+
+def ablation_settings(rows: list[dict]) -> tuple[list[dict], dict, dict[tuple, list[dict]]]:
+    """The ablation runs grouped by Table 5 setting: (base runs, {flag: base value}, {(factor, value): runs}).
+
+    Every `discrete:ablation_*` run is `discrete:x0` with one factor changed; which one and to what is read from the
+    run's own lerobot-train command. The base runs count under every factor at their own value."""
+    ablations = [r for r in rows if r["policy"].startswith(ABLATION_PREFIX)]
+    if not ablations:
+        return [], {}, {}
+    tasks, steps = ablations[0]["tasks"], ablations[0]["steps"]
+    runs = [r for r in rows if r["tasks"] == tasks and r["steps"] == steps
+            and (r["policy"] == ABLATION_BASE or r["policy"].startswith(ABLATION_PREFIX))]
+    base = [r for r in runs if r["policy"] == ABLATION_BASE]
+    if not base:
+        return [], {}, {}
+    base_value = {key: _policy_flag(base[0]["train_cmd"], key) for _, key, _ in ABLATION_FACTORS}
+    by_setting: dict[tuple, list[dict]] = defaultdict(list)
+    for r in runs:
+        if r["policy"] == ABLATION_BASE:
+            for name, key, _ in ABLATION_FACTORS:
+                by_setting[(name, base_value[key])].append(r)
+            continue
+        changed = [(name, _policy_flag(r["train_cmd"], key)) for name, key, _ in ABLATION_FACTORS
+                   if _policy_flag(r["train_cmd"], key) != base_value[key]]
+        if len(changed) == 1:
+            by_setting[changed[0]].append(r)
+    return base, base_value, by_setting
+
+
+def ablation_table(rows: list[dict]) -> str:
+    """The paper's Table 5 on our data, one row per setting, next to the mean of the paper's own row."""
+    base, base_value, by_setting = ablation_settings(rows)
+    if not base:
+        return "Not measured yet.\n"
+    tasks, steps = base[0]["tasks"], base[0]["steps"]
+    task_names = list(base[0]["per_task_success"])
+    header = ["factor", "value", *map(_short, task_names), "mean", "sd over seeds", "seeds", "codes in use",
+              "stage-1 L1", "train s", "paper (MT-5 mean)"]
+    out = [f"Tier S `{tasks}`, {steps} steps at batch {base[0]['batch_size']}, "
+           f"{base[0]['eval_episodes_per_task']} episodes per task (eval seed 1000), success in %. Every run is "
+           f"`{ABLATION_BASE}` (the CPU flag set + `prediction_type=sample`: "
+           + ", ".join(f"{name} {base_value[key]}" for name, key, _ in ABLATION_FACTORS)
+           + ") with one factor changed; the `paper` column is the mean of the paper's Table 5 row (MT-5, real "
+           "Franka, paper-size model), for the direction of each finding, not for the level.\n",
+           "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    verdicts = []
+    for name, key, values in ABLATION_FACTORS:
+        measured = {}
+        for value in sorted({v for (n, v) in by_setting if n == name} | set(values)):
+            group = by_setting.get((name, value), [])
+            paper = PAPER_TABLE5.get((name, value))
+            paper_cell = f"{statistics.mean(paper):.0f}" if paper else ""
+            if not group:
+                out.append("| " + " | ".join([name, str(value), *("" for _ in task_names), "not run",
+                                              *("" for _ in range(5)), paper_cell]) + " |")
+                continue
+            means = [g["mean_success"] for g in group]
+            measured[value] = statistics.mean(means)
+            codes = f"{group[0]['codes_in_use']}/{group[0]['codebook_size']}" if "codes_in_use" in group[0] else ""
+            out.append("| " + " | ".join([
+                name, f"{value}" + (" (base)" if value == base_value[key] else ""),
+                *(f"{statistics.mean(g['per_task_success'][t] for g in group):.0f}" for t in task_names),
+                f"**{measured[value]:.1f}**", f"{statistics.stdev(means):.1f}" if len(means) > 1 else "n/a",
+                ",".join(str(g["seed"]) for g in group), codes, f"{group[0].get('stage1_l1') or ''}",
+                f"{statistics.mean(g['train_s'] for g in group):.0f}", paper_cell]) + " |")
+        if len(measured) > 1:
+            paper_best = max((v for v in values if (name, v) in PAPER_TABLE5),
+                             key=lambda v: statistics.mean(PAPER_TABLE5[(name, v)]))
+            best = max(measured, key=measured.get)
+            verdicts.append(f"- {name}: best here {best} ({measured[best]:.1f} %), in the paper {paper_best} "
+                            f"({'agrees' if best == paper_best else 'differs'}; "
+                            + ", ".join(f"{v}: {m:.1f}" for v, m in sorted(measured.items())) + ")")
+    out += ["", *verdicts, "", "Commands: as `discrete:x0` in the MT10 table, plus the run's flags:", ""]
+    ablated = {id(r): r for group in by_setting.values() for r in group if r["policy"] != ABLATION_BASE}
+    for r in sorted(ablated.values(), key=lambda r: (r["policy"], r["seed"])):
+        extra = r["train_cmd"].split("--policy.prediction_type=sample", 1)[-1].split("--dataset.", 1)[0].strip()
+        out.append(f"- `{r['policy']}` seed {r['seed']}: `--policy.prediction_type=sample {extra}` "
+                   f"({r['date']}, commit {r['commit']})")
+    return "\n".join(out) + "\n"
+
+
+def scaling_table(rows: list[dict], summary: dict) -> str:
+    """Success vs number of tasks on nested Tier S task sets (each a subset of the largest), and how our margin over
+    the best peer measured on each set changes with it (the paper: MT-5 -> MT-12 widened it from 25 to 32.5)."""
+    tasks_of = {r["tasks"]: set(r["per_task_success"]) for r in rows if r["tier"] == "S"}
+    if not tasks_of:
+        return "Not measured yet.\n"
+    largest = max(tasks_of, key=lambda t: len(tasks_of[t]))
+    chain = sorted((t for t in tasks_of if tasks_of[t] <= tasks_of[largest]), key=lambda t: len(tasks_of[t]))
+    if len(chain) < 2:
+        return "Not measured yet: one task set only.\n"
+    policies = sorted({p for t in chain for p in summary[("S", t)] if not p.startswith(ABLATION_PREFIX)
+                       and sum(p in summary[("S", u)] for u in chain) > 1})
+    header = ["policy", *(f"{len(tasks_of[t])} tasks" for t in chain)]
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for p in policies:
+        out.append(f"| `{p}` | " + " | ".join(
+            f"{summary[('S', t)][p][0]:.1f} ({summary[('S', t)][p][2]})" if p in summary[("S", t)] else ""
+            for t in chain) + " |")
+    gaps = []
+    for t in chain:
+        pol = summary[("S", t)]
+        peers = {p: v[0] for p, v in pol.items() if not p.startswith("discrete")}
+        if ABLATION_BASE in pol and peers:
+            best = max(peers, key=peers.get)
+            gaps.append((len(tasks_of[t]), pol[ABLATION_BASE][0] - peers[best], best))
+    if gaps:
+        out.append(f"| `{ABLATION_BASE}` minus the best peer run on the set | " + " | ".join(
+            next((f"{g:+.1f} (`{b}`)" for n, g, b in gaps if n == len(tasks_of[t])), "") for t in chain) + " |")
+    out.append("")
+    out.append("Cells: mean success in % (training seeds). Sets: " + "; ".join(
+        f"{len(tasks_of[t])} = `{t}`" for t in chain) + ".")
+    if len(gaps) > 1:
+        widened = gaps[-1][1] > gaps[0][1]
+        out.append(f"Margin from {gaps[0][0]} to {gaps[-1][0]} tasks: {gaps[0][1]:+.1f} -> {gaps[-1][1]:+.1f} points "
+                   f"({'widens' if widened else 'does not widen'} with the number of tasks).")
+    return "\n".join(out) + "\n"
+
+
 def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None = None) -> list[str]:
     gaps = []
     embodiments = embodiments or []
@@ -258,7 +400,8 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
     sets = {r["tasks"] for r in rows}
     seeds = defaultdict(set)
     for r in rows:
-        seeds[(r["tasks"], r["policy"])].add(r["seed"])
+        if not r["policy"].startswith(ABLATION_PREFIX):
+            seeds[(r["tasks"], r["policy"])].add(r["seed"])
     if "mt10" not in sets:
         gaps.append("Tier S MT10")
     for group in ("medium", "hard"):
@@ -269,9 +412,17 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
         gaps.append("3 training seeds (only 1-2 for: " + ", ".join(few) + ")")
     if len(sets) < 3:
         gaps.append("nested task sets for success vs number of tasks (2 -> 5 -> 10)")
-    if not any(r["policy"].startswith("discrete:ablation") for r in rows):
+    base, _, by_setting = ablation_settings(rows)
+    if not base:
         gaps.append("the paper's Table 5 ablations (chunk 16/32, codebook 256/512/1024, latent dim 32/64/128, "
                     "latent tokens 1/8/16); the harness runs them with `--variant ablation_NAME='<flags>'`")
+    else:
+        not_run = [f"{name} {v}" for name, _, values in ABLATION_FACTORS for v in values if (name, v) not in by_setting]
+        if not_run:
+            gaps.append("Table 5 ablation settings not run: " + ", ".join(not_run))
+        thin = sorted({f"{name} {v}" for (name, v), group in by_setting.items() if len({g["seed"] for g in group}) < 3})
+        if thin:
+            gaps.append("Table 5 ablations with 3 training seeds (fewer for: " + ", ".join(thin) + ")")
     gaps.append("Tier V (vision): no run yet (an hour per policy on this CPU)")
     gaps.append("`vqbet`: LeRobot's VQ-BeT takes exactly one camera and no state-only input, so no Tier S row")
     if not speed:
@@ -291,14 +442,17 @@ def main() -> None:
                      (args.speed, RESULTS / "speed.jsonl")]:
         if src is not None and src.exists() and src.resolve() != dst.resolve():
             shutil.copy(src, dst)
-    rows = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
+    all_rows = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
+    rows = [r for r in all_rows if not r["policy"].startswith(ABLATION_PREFIX)]
     speed = _load(RESULTS / "speed.jsonl")
     success_md, summary = success_tables(rows) if rows else ("No success runs yet.\n", {})
     figs = []
     if rows:
         figs.append(success_plot(rows, FIGURES / "tier_s_success_per_task.png"))
-        figs.append(scaling_plot(summary, FIGURES / "tier_s_success_vs_tasks.png"))
+    scaling_fig = scaling_plot(summary, FIGURES / "tier_s_success_vs_tasks.png") if rows else None
     fig_md = "\n".join(f"![{f.stem}](examples/figures/{f.name})" for f in figs if f)
+    scaling_md = scaling_table(rows, summary) + (
+        f"\n![{scaling_fig.stem}](examples/figures/{scaling_fig.name})\n" if scaling_fig else "")
     doc = f"""# Benchmarks
 
 Generated by `python examples/benchmark_report.py` from the JSON lines in `examples/results/` (each written by
@@ -324,6 +478,13 @@ the harness command named next to it); do not edit by hand.
 
 {success_md}
 {fig_md}
+
+## Success vs number of tasks (Tier S, nested task sets)
+
+{scaling_md}
+## The paper's ablations (Table 5) on Tier S
+
+{ablation_table(all_rows)}
 
 ## Speed (two 224x224 cameras, batch 1, random weights)
 
@@ -358,7 +519,7 @@ MetaWorld benchmarks' size class, no pretrained backbone.
 {embodiment_table(_load(RESULTS / "embodiments.jsonl"))}
 ## Not measured yet
 
-""" + "\n".join(f"- {g}" for g in missing(rows, speed, _load(RESULTS / "embodiments.jsonl"))) + "\n"
+""" + "\n".join(f"- {g}" for g in missing(all_rows, speed, _load(RESULTS / "embodiments.jsonl"))) + "\n"
     (REPO / "BENCHMARKS.md").write_text(doc)
     readme = REPO / "README.md"
     text = readme.read_text()

@@ -5,7 +5,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 
-from benchmark_report import embodiment_table, missing, speed_table, success_tables  # noqa: E402
+from benchmark_report import (  # noqa: E402
+    ablation_table,
+    embodiment_table,
+    missing,
+    scaling_table,
+    speed_table,
+    success_tables,
+)
 
 
 def _row(policy, seed, a, b):
@@ -59,3 +66,40 @@ def test_embodiment_table_shows_expert_and_policies_per_task():
     discrete = lines.index("| `discrete` | 90 % | 40 % | 65.0 % | 100 x 8 | 5 | 6 |")
     assert discrete < lines.index("| `act` | 20 % | 0 % | 10.0 % | 100 x 8 | 5 | 6 |")  # best first
     assert embodiment_table([]).startswith("Not measured yet")
+
+
+def _mt_row(policy, seed, a, b, flags, tasks="reach-v3,push-v3"):
+    row = _row(policy, seed, a, b)
+    base = "--policy.chunk_size=16 --policy.codebook_size=256 --policy.latent_dim=32 --policy.n_latent=8"
+    row.update(tasks=tasks, train_cmd=f"lerobot-train {base} --policy.prediction_type=sample {flags} --dataset.root=x")
+    return row
+
+
+def test_ablation_table_reads_the_changed_factor_from_each_command():
+    rows = [_mt_row("discrete:x0", 1, 60, 40, ""), _mt_row("discrete:x0", 2, 80, 60, ""),
+            _mt_row("discrete:ablation_chunk32", 1, 90, 70, "--policy.chunk_size=32"),
+            _mt_row("discrete:ablation_tokens1", 1, 20, 0, "--policy.n_latent=1")]
+    md = ablation_table(rows)
+    # the base (mean of seeds 1, 2) counts under every factor; chunk 32 is the paper's better value
+    assert "| chunk size | 16 (base) | 70 | 50 | **60.0** | 14.1 | 1,2 |" in md
+    assert "| chunk size | 32 | 90 | 70 | **80.0** | n/a | 1 |" in md
+    assert "- chunk size: best here 32 (80.0 %), in the paper 32 (agrees" in md
+    assert "- latent tokens: best here 8 (60.0 %), in the paper 8 (agrees" in md
+    assert "| codebook size | 512 |" in md and "not run" in md
+    assert md.splitlines()[2].count("|") == next(line for line in md.splitlines() if "| 512 |" in line).count("|")
+    gaps = missing(rows, [])
+    assert any("settings not run" in g and "codebook size 512" in g and "latent dim 64" in g for g in gaps)
+    assert any("3 training seeds (fewer for:" in g and "chunk size 32" in g for g in gaps)
+
+
+def test_scaling_table_follows_the_margin_over_nested_task_sets():
+    rows = [_mt_row("discrete:x0", 1, 60, 40, ""), _mt_row("diffusion", 1, 50, 50, ""),
+            {**_mt_row("discrete:x0", 1, 60, 40, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": 70},
+             "mean_success": 70.0},
+            {**_mt_row("diffusion", 1, 60, 40, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": 65},
+             "mean_success": 65.0}]
+    md = scaling_table(rows, success_tables(rows)[1])
+    assert "| policy | 1 tasks | 2 tasks |" in md
+    assert "| `discrete:x0` | 70.0 (1) | 50.0 (1) |" in md
+    assert "| +5.0 (`diffusion`) | +0.0 (`diffusion`) |" in md
+    assert "+5.0 -> +0.0 points (does not widen" in md
