@@ -394,8 +394,8 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
         if lacking:
             gaps.append(f"embodiment `{name}`: no row for " + ", ".join(f"`{p}`" for p in lacking))
     if not any(r["embodiment"] == "aloha" and "insertion" in r["tasks"] for r in embodiments):
-        gaps.append("ALOHA `insertion`: the scripted expert does not succeed yet (peg reaches the socket, not the pin), "
-                    "so no insertion data and no two-task ALOHA run")
+        gaps.append("ALOHA `insertion` and the two-task ALOHA run (`TASKS='transfer_cube,insertion'`): no policy "
+                    "trained yet (the insertion expert works: README, Bimanual ALOHA)")
     gaps.append("LIBERO: hf-libero pins mujoco<3.4, this plugin mujoco==3.8.1 (a separate environment is needed)")
     sets = {r["tasks"] for r in rows}
     seeds = defaultdict(set)

@@ -1,9 +1,14 @@
 """Scripted bimanual ALOHA experts (gym-aloha ships none) and their demonstrations as a LeRobotDataset.
 
-The expert is the one the ACT paper (Zhao et al., 2023) used for its simulated data: way-points for both grippers,
-interpolated linearly, executed in gym-aloha's *end-effector* scene (mocap bodies drag the grippers). The joint
-positions that scene reaches are then replayed as 14-D joint-position actions in gym-aloha's *joint* scene — the one
-`lerobot-eval --env.type=aloha` / `aloha_cameras` run — and only episodes that succeed there (reward 4) are kept.
+The experts follow the ACT paper's (Zhao et al., 2023) way-points for both grippers, interpolated linearly, and
+produce 14-D joint-position actions for gym-aloha's *joint* scene — the one `lerobot-eval --env.type=aloha` /
+`aloha_cameras` run; only episodes that succeed there (reward 4) are kept.
+- `transfer_cube`: the way-points run in gym-aloha's *end-effector* scene (mocap bodies drag the grippers) and the
+  joint positions it reaches are replayed in the joint scene.
+- `insertion`: that replay lags by centimetres once both arms carry their object, and the grasped peg and socket pivot
+  in the weak grippers, so the expert runs closed-loop in the joint scene itself: damped-least-squares inverse
+  kinematics tracks the way-points, and for the insertion the right gripper is steered each step so that the peg's
+  tip meets the socket's mouth along the socket's axis (from the simulator's object poses, as ACT's expert reads them).
 
 Layouts:
 - `cameras` (default): what `--env.type=aloha_cameras` gives — `observation.images.<camera>` for each of
@@ -118,38 +123,42 @@ def transfer_cube_expert(left_pose: np.ndarray, right_pose: np.ndarray, cube_xyz
     return WaypointExpert(left, right)
 
 
+# Resting heights of the insertion objects' centres (gym-aloha spawns them at z = 0.05 and they fall): the peg is a
+# 2 cm box, the socket's bottom plate sits 2 cm below its centre.
+PEG_REST_Z, SOCKET_REST_Z = 0.01, 0.022
+# Each gripper closes this far from its object's centre along x (towards the other arm's side for the peg, away
+# from it for the socket): with the 60-degree pitch the fingertips otherwise close on the near end, and the object
+# pivots in the weak grasp under gravity. Measured from the finger contacts: these put them within ~1 cm of centre.
+PEG_GRASP_DX, SOCKET_GRASP_DX = 0.05, -0.04
+
+
 def insertion_expert(
-    left_pose: np.ndarray,
-    right_pose: np.ndarray,
-    peg_xyz: np.ndarray,
-    socket_xyz: np.ndarray,
-    right_shift: np.ndarray | None = None,
+    left_pose: np.ndarray, right_pose: np.ndarray, peg_xyz: np.ndarray, socket_xyz: np.ndarray
 ) -> WaypointExpert:
-    """Left gripper takes the socket, right the peg; both meet and the peg goes in (ACT's `InsertionPolicy`).
-    `right_shift` moves the right gripper's way-points after the lift (the correction `expert_joint_actions`
-    learns from replaying the episode: where the peg really sits in the grasp)."""
-    shift = np.zeros(3) if right_shift is None else np.asarray(right_shift, dtype=float)
+    """Left gripper takes the socket, right the peg, both lift to meet (ACT's `InsertionPolicy`); after `T_SERVO`
+    `insertion_servo` steers the right gripper, so its way-points after the lift only say where to start from."""
     pick_right = quat_mul(right_pose[3:], PITCH_DOWN)
     pick_left = quat_mul(left_pose[3:], PITCH_DOWN)
+    peg = np.array([peg_xyz[0] + PEG_GRASP_DX, peg_xyz[1], PEG_REST_Z])
+    socket = np.array([socket_xyz[0] + SOCKET_GRASP_DX, socket_xyz[1], SOCKET_REST_Z])
     meet = np.array([0.0, 0.5, 0.15])
-    lift_right = 0.00715
+    above = np.array([0.0, 0.0, 0.11])
     left = [
         _wp(0, left_pose[:3], left_pose[3:], 0),
-        _wp(120, socket_xyz + [0, 0, 0.08], pick_left, 1),
-        _wp(170, socket_xyz + [0, 0, -0.03], pick_left, 1),
-        _wp(220, socket_xyz + [0, 0, -0.03], pick_left, 0),
+        _wp(120, socket + above, pick_left, 1),
+        _wp(170, socket, pick_left, 1),
+        _wp(220, socket, pick_left, 0),
         _wp(285, meet + [-0.1, 0, 0], pick_left, 0),
-        _wp(340, meet + [-0.05, 0, 0], pick_left, 0),  # insertion
+        _wp(340, meet + [-0.05, 0, 0], pick_left, 0),
         _wp(400, meet + [-0.05, 0, 0], pick_left, 0),
     ]
     right = [
         _wp(0, right_pose[:3], right_pose[3:], 0),
-        _wp(120, peg_xyz + [0, 0, 0.08], pick_right, 1),
-        _wp(170, peg_xyz + [0, 0, -0.03], pick_right, 1),
-        _wp(220, peg_xyz + [0, 0, -0.03], pick_right, 0),
-        _wp(285, meet + [0.1, 0, lift_right] + shift, pick_right, 0),
-        _wp(340, meet + [0.05, 0, lift_right] + shift, pick_right, 0),  # insertion
-        _wp(400, meet + [0.05, 0, lift_right] + shift, pick_right, 0),
+        _wp(120, peg + above, pick_right, 1),
+        _wp(170, peg, pick_right, 1),
+        _wp(220, peg, pick_right, 0),
+        _wp(285, meet + [0.1, 0, 0], pick_right, 0),
+        _wp(400, meet + [0.1, 0, 0], pick_right, 0),
     ]
     return WaypointExpert(left, right)
 
@@ -161,11 +170,11 @@ def object_poses(task: str, seed: int) -> np.ndarray:
     return sample_box_pose(seed) if task == "transfer_cube" else np.concatenate(sample_insertion_pose(seed))
 
 
-def expert_joint_actions(
-    task: str, seed: int, episode_length: int = EPISODE_LENGTH, right_shift: np.ndarray | None = None
-) -> np.ndarray:
-    """Runs the way-point expert in the end-effector scene from `reset(seed)`'s object poses; returns the
-    `(episode_length, 14)` joint-position actions (joint positions reached after each step + gripper commands)."""
+def expert_joint_actions(task: str, seed: int, episode_length: int = EPISODE_LENGTH) -> np.ndarray:
+    """Runs the `transfer_cube` way-point expert in the end-effector scene from `reset(seed)`'s object poses; returns
+    the `(episode_length, 14)` joint-position actions (joint positions reached after each step + gripper commands)."""
+    if task != "transfer_cube":
+        raise ValueError(f"The end-effector replay expert is for transfer_cube; {task!r} runs closed-loop.")
     env = make_dm_env(task, end_effector=True)
     env.reset()
     physics = env.physics
@@ -178,11 +187,7 @@ def expert_joint_actions(
         np.concatenate([p + quat_rotate(q, np.array([TCP_OFFSET, 0.0, 0.0])), q])
         for p, q in zip(physics.data.mocap_pos.copy(), physics.data.mocap_quat.copy())
     )
-    objects = physics.data.qpos[16:].copy()
-    if task == "transfer_cube":
-        expert = transfer_cube_expert(left_pose, right_pose, objects[:3])
-    else:
-        expert = insertion_expert(left_pose, right_pose, objects[:3], objects[7:10], right_shift)
+    expert = transfer_cube_expert(left_pose, right_pose, physics.data.qpos[16:19].copy())
     actions = np.empty((episode_length, 14))
     for t in range(episode_length):
         ee = expert.action(t)
@@ -192,30 +197,88 @@ def expert_joint_actions(
     return actions
 
 
-PEG_IN_SOCKET = np.array([0.095, 0.0, 0.0])  # peg centre - socket centre when the peg's end presses on the pin
+ARM_QPOS = {"left": slice(0, 6), "right": slice(8, 14)}  # each arm's 6 joints in the joint scene's qpos / dofs
+IK_GAIN = 0.5  # of the joint step per control step; 1.0 oscillates against the actuators' lag (insertion 2/10 vs 26/30)
+IK_MAX_LEAD = 0.15  # rad a command may lead the measured joint (no wind-up while a contact blocks the arm)
+IK_MAX_STEP = 0.01  # m of position error acted on per step
+IK_DAMPING, IK_ROTATION_WEIGHT = 1e-3, 0.3
+PEG_HALF_LENGTH = SOCKET_HALF_LENGTH = 0.06
+T_SERVO, T_INSERT_START, T_INSERT_END = 285, 320, 380  # servo on; tip held 8 cm before the mouth until the push
+INSERT_FROM, INSERT_TO = 0.08, -0.025  # m of the peg's tip beyond the socket's mouth (the pin starts 2 cm inside)
 
 
-def expert_actions(task: str, seed: int, episode_length: int = EPISODE_LENGTH, passes: int = 4) -> np.ndarray:
-    """The expert's joint actions for `reset(seed)`. For insertion the joint scene lags the end-effector scene by
-    a few centimetres under load, enough to miss the socket: replay the actions (nothing rendered), measure where
-    the peg ended up against the socket, shift the right gripper's final way-points by that error, repeat."""
-    shift = np.zeros(3)
-    actions = expert_joint_actions(task, seed, episode_length, shift)
-    if task != "insertion":
-        return actions
-    env = AlohaCamerasEnv(task, ("top",), 8, 8)
+def _link_pose(physics, side: str) -> tuple[np.ndarray, np.ndarray]:
+    named = physics.named.data
+    return named.xpos[f"vx300s_{side}/gripper_link"].copy(), named.xquat[f"vx300s_{side}/gripper_link"].copy()
+
+
+def ik_step(physics, side: str, xyz: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    """Joint step (6,) of one arm towards gripper-link pose `xyz`, `quat` (w, x, y, z): damped least squares on the
+    link's Jacobian."""
+    import mujoco
+
+    model, data = physics.model.ptr, physics.data.ptr
+    pos, cur = _link_pose(physics, side)
+    jacp, jacr = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+    mujoco.mj_jac(model, data, jacp, jacr, pos, physics.model.name2id(f"vx300s_{side}/gripper_link", "body"))
+    cols = ARM_QPOS[side]
+    jac = np.vstack([jacp[:, cols], IK_ROTATION_WEIGHT * jacr[:, cols]])
+    dp = xyz - pos
+    dp *= min(1.0, IK_MAX_STEP / max(np.linalg.norm(dp), 1e-12))
+    rot = quat_mul(quat, cur * [1, -1, -1, -1])
+    rot = 2 * (rot[1:] if rot[0] >= 0 else -rot[1:])
+    err = np.concatenate([dp, IK_ROTATION_WEIGHT * rot])
+    return jac.T @ np.linalg.solve(jac @ jac.T + IK_DAMPING * np.eye(6), err)
+
+
+def insertion_servo(physics, t: int, right_quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The right gripper-link target that moves the peg's tip to the point `d` beyond the socket's mouth along the
+    socket's axis, `d` going from `INSERT_FROM` to `INSERT_TO`: (xyz, quat), from the objects' poses now."""
+    qpos = physics.data.qpos
+    socket_axis = quat_rotate(qpos[26:30], np.array([1.0, 0.0, 0.0]))
+    tip = qpos[16:19] - PEG_HALF_LENGTH * quat_rotate(qpos[19:23], np.array([1.0, 0.0, 0.0]))
+    f = float(np.clip((t - T_INSERT_START) / (T_INSERT_END - T_INSERT_START), 0.0, 1.0))
+    want = qpos[23:26] + socket_axis * (SOCKET_HALF_LENGTH + INSERT_FROM + f * (INSERT_TO - INSERT_FROM))
+    link, _ = _link_pose(physics, "right")
+    return link + (want - tip), right_quat
+
+
+def insertion_actions(seed: int, episode_length: int = EPISODE_LENGTH) -> np.ndarray:
+    """The closed-loop insertion expert from `reset(seed)` in the joint scene: `(episode_length, 14)` actions."""
+    env = AlohaCamerasEnv("insertion", ("top",), 8, 8)
     try:
-        for _ in range(passes - 1):
-            env.reset(seed=seed)
-            rewards = [env.step(a)[1] for a in actions]
-            if max(rewards) == SUCCESS_REWARD:
-                break
-            qpos = env.physics.data.qpos
-            shift += qpos[23:26] + PEG_IN_SOCKET - qpos[16:19]
-            actions = expert_joint_actions(task, seed, episode_length, shift)
+        env.reset(seed=seed)
+        physics = env.physics
+        qpos = physics.data.qpos
+        poses = []
+        for side in ("left", "right"):
+            link, quat = _link_pose(physics, side)
+            poses.append(np.concatenate([link + quat_rotate(quat, np.array([TCP_OFFSET, 0.0, 0.0])), quat]))
+        expert = insertion_expert(*poses, qpos[16:19].copy(), qpos[23:26].copy())
+        command = np.concatenate([qpos[0:6], [0.0], qpos[8:14], [0.0]])
+        actions = np.empty((episode_length, 14))
+        for t in range(episode_length):
+            ee = expert.action(t)
+            targets = {"left": (ee[0:3], ee[3:7]), "right": (ee[8:11], ee[11:15])}
+            if t >= T_SERVO:
+                targets["right"] = insertion_servo(physics, t, ee[11:15])
+            for offset, side in ((0, "left"), (7, "right")):
+                measured = qpos[ARM_QPOS[side]]
+                lead = command[offset : offset + 6] + IK_GAIN * ik_step(physics, side, *targets[side]) - measured
+                command[offset : offset + 6] = measured + np.clip(lead, -IK_MAX_LEAD, IK_MAX_LEAD)
+            command[6], command[13] = ee[7], ee[15]
+            actions[t] = command
+            env.step(command)
+        return actions
     finally:
         env.close()
-    return actions
+
+
+def expert_actions(task: str, seed: int, episode_length: int = EPISODE_LENGTH) -> np.ndarray:
+    """The expert's `(episode_length, 14)` joint-position actions for `reset(seed)` of the joint scene."""
+    if task == "insertion":
+        return insertion_actions(seed, episode_length)
+    return expert_joint_actions(task, seed, episode_length)
 
 
 def replay(

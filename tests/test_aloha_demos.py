@@ -12,15 +12,44 @@ def test_quaternion_helpers_rotate_like_their_axis_angle():
     assert quat_rotate(pitch, np.array([1.0, 0, 0]))[2] == pytest.approx(-np.sin(np.deg2rad(60)))
 
 
-def test_transfer_cube_expert_succeeds_in_the_joint_scene():
-    """The expert's joint actions, replayed where lerobot-eval runs, hand the cube over (gym-aloha's reward 4)."""
-    actions = expert_actions("transfer_cube", seed=0)
+@pytest.mark.parametrize("task", ["transfer_cube", "insertion"])
+def test_expert_succeeds_in_the_joint_scene(task):
+    """The expert's joint actions, replayed where lerobot-eval runs, finish the task (gym-aloha's reward 4: cube
+    held by the left gripper; peg touching the socket's pin)."""
+    actions = expert_actions(task, seed=0)
     assert actions.shape == (400, 14) and np.isfinite(actions).all()
-    env = AlohaCamerasEnv("transfer_cube", cameras=("top",), observation_height=8, observation_width=8)
+    env = AlohaCamerasEnv(task, cameras=("top",), observation_height=8, observation_width=8)
     env.reset(seed=0)
     rewards = [env.step(a)[1] for a in actions]
     env.close()
     assert max(rewards) == SUCCESS_REWARD
+
+
+def test_insertion_servo_aims_the_peg_tip_at_the_socket_mouth():
+    """With the peg level on the socket's axis 20 cm away, the servo's target moves the gripper by exactly the
+    tip's offset from the way-point `INSERT_FROM` beyond the mouth, along the socket's axis."""
+    from lerobot_discrete_policy.aloha_demos import (
+        INSERT_FROM,
+        PEG_HALF_LENGTH,
+        SOCKET_HALF_LENGTH,
+        T_SERVO,
+        _link_pose,
+        insertion_servo,
+    )
+
+    env = AlohaCamerasEnv("insertion", cameras=("top",), observation_height=8, observation_width=8)
+    env.reset(seed=0)
+    physics = env.physics
+    qpos = physics.data.qpos
+    qpos[16:19], qpos[19:23] = [0.2, 0.5, 0.15], [1, 0, 0, 0]  # peg
+    qpos[23:26], qpos[26:30] = [0.0, 0.5, 0.15], [1, 0, 0, 0]  # socket, axis +x
+    physics.forward()
+    link, quat = _link_pose(physics, "right")
+    xyz, _ = insertion_servo(physics, T_SERVO, quat)
+    tip_x = 0.2 - PEG_HALF_LENGTH
+    want_x = SOCKET_HALF_LENGTH + INSERT_FROM
+    np.testing.assert_allclose(xyz - link, [want_x - tip_x, 0.0, 0.0], atol=1e-9)
+    env.close()
 
 
 def test_generate_writes_a_cameras_layout_dataset(tmp_path):
