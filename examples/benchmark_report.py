@@ -312,6 +312,8 @@ def ablation_table(rows: list[dict]) -> str:
            "Franka, paper-size model), for the direction of each finding, not for the level.\n",
            "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     verdicts = []
+    base_means = [r["mean_success"] for r in base]
+    base_sd = statistics.stdev(base_means) if len(base_means) > 1 else None
     for name, key, values in ABLATION_FACTORS:
         measured = {}
         for value in sorted({v for (n, v) in by_setting if n == name} | set(values)):
@@ -335,9 +337,13 @@ def ablation_table(rows: list[dict]) -> str:
             paper_best = max((v for v in values if (name, v) in PAPER_TABLE5),
                              key=lambda v: statistics.mean(PAPER_TABLE5[(name, v)]))
             best = max(measured, key=measured.get)
+            spread = max(abs(m - measured[base_value[key]]) for m in measured.values())
+            if base_sd is not None and spread <= 2 * base_sd:
+                finding = f"no finding: every setting within 2 sd ({2 * base_sd:.1f}) of the base's seeds"
+            else:
+                finding = "agrees" if best == paper_best else "differs"
             verdicts.append(f"- {name}: best here {best} ({measured[best]:.1f} %), in the paper {paper_best} "
-                            f"({'agrees' if best == paper_best else 'differs'}; "
-                            + ", ".join(f"{v}: {m:.1f}" for v, m in sorted(measured.items())) + ")")
+                            f"({finding}; " + ", ".join(f"{v}: {m:.1f}" for v, m in sorted(measured.items())) + ")")
     out += ["", *verdicts, "", "Commands: as `discrete:x0` in the MT10 table, plus the run's flags:", ""]
     ablated = {id(r): r for group in by_setting.values() for r in group if r["policy"] != ABLATION_BASE}
     for r in sorted(ablated.values(), key=lambda r: (r["policy"], r["seed"])):
