@@ -381,6 +381,16 @@ def scaling_table(rows: list[dict], summary: dict) -> str:
     if gaps:
         out.append(f"| `{ABLATION_BASE}` minus the best peer run on the set | " + " | ".join(
             next((f"{g:+.1f} (`{b}`)" for n, g, b in gaps if n == len(tasks_of[t])), "") for t in chain) + " |")
+    common = sorted(tasks_of[chain[0]])
+    out += ["", f"The same runs, success on the {len(common)} tasks every set shares ("
+            + ", ".join(f"`{_short(t)}`" for t in common) + "), so the task mix does not change between columns:", "",
+            "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for p in policies:
+        cells = []
+        for t in chain:
+            runs = [r for r in rows if r["tier"] == "S" and r["tasks"] == t and r["policy"] == p]
+            cells.append(f"{statistics.mean(r['per_task_success'][c] for r in runs for c in common):.1f}" if runs else "")
+        out.append(f"| `{p}` | " + " | ".join(cells) + " |")
     out.append("")
     out.append("Cells: mean success in % (training seeds). Sets: " + "; ".join(
         f"{len(tasks_of[t])} = `{t}`" for t in chain) + ".")

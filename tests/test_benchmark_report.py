@@ -104,3 +104,5 @@ def test_scaling_table_follows_the_margin_over_nested_task_sets():
     assert "| `discrete:x0` | 70.0 (1) | 50.0 (1) |" in md
     assert "| +5.0 (`diffusion`) | +0.0 (`diffusion`) |" in md
     assert "+5.0 -> +0.0 points (does not widen" in md
+    common = md[md.index("tasks every set shares"):]
+    assert "| `discrete:x0` | 70.0 | 60.0 |" in common and "| `diffusion` | 65.0 | 50.0 |" in common
