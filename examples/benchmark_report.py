@@ -336,14 +336,17 @@ def ablation_table(rows: list[dict]) -> str:
         if len(measured) > 1:
             paper_best = max((v for v in values if (name, v) in PAPER_TABLE5),
                              key=lambda v: statistics.mean(PAPER_TABLE5[(name, v)]))
-            best = max(measured, key=measured.get)
-            spread = max(abs(m - measured[base_value[key]]) for m in measured.values())
-            if base_sd is not None and spread <= 2 * base_sd:
-                finding = f"no finding: every setting within 2 sd ({2 * base_sd:.1f}) of the base's seeds"
-            else:
-                finding = "agrees" if best == paper_best else "differs"
-            verdicts.append(f"- {name}: best here {best} ({measured[best]:.1f} %), in the paper {paper_best} "
-                            f"({finding}; " + ", ".join(f"{v}: {m:.1f}" for v, m in sorted(measured.items())) + ")")
+            base_m, tol = measured[base_value[key]], 2 * base_sd if base_sd is not None else 0.0
+            better = [v for v, m in sorted(measured.items()) if m - base_m > tol]
+            worse = [v for v, m in sorted(measured.items()) if base_m - m > tol]
+            reproduced = not better if paper_best == base_value[key] else paper_best in better
+            verdicts.append(
+                f"- {name}: the paper's best is {paper_best}; here "
+                + ", ".join(f"{v}: {m:.1f}" for v, m in sorted(measured.items()))
+                + f" -> **{'reproduced' if reproduced else 'not reproduced'}** (a difference counts beyond "
+                f"{tol:.1f} points, 2 sd of the base's seeds)"
+                + (f"; better than the base: {', '.join(map(str, better))}" if better else "")
+                + (f"; worse than the base: {', '.join(map(str, worse))}" if worse else ""))
     out += ["", *verdicts, "", "Commands: as `discrete:x0` in the MT10 table, plus the run's flags:", ""]
     ablated = {id(r): r for group in by_setting.values() for r in group if r["policy"] != ABLATION_BASE}
     for r in sorted(ablated.values(), key=lambda r: (r["policy"], r["seed"])):

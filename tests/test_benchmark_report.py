@@ -83,9 +83,11 @@ def test_ablation_table_reads_the_changed_factor_from_each_command():
     # the base (mean of seeds 1, 2) counts under every factor; chunk 32 is the paper's better value
     assert "| chunk size | 16 (base) | 70 | 50 | **60.0** | 14.1 | 1,2 |" in md
     assert "| chunk size | 32 | 90 | 70 | **80.0** | n/a | 1 |" in md
-    # the base's seeds differ by 20 points (sd 14.1): chunk 32's +20 is inside 2 sd, tokens 1's -60 is not
-    assert "- chunk size: best here 32 (80.0 %), in the paper 32 (no finding: every setting within 2 sd (28.3)" in md
-    assert "- latent tokens: best here 8 (60.0 %), in the paper 8 (agrees" in md
+    # the base's seeds differ by 20 points (sd 14.1): chunk 32's +20 is inside 2 sd, tokens 1's -50 is not
+    assert ("- chunk size: the paper's best is 32; here 16: 60.0, 32: 80.0 -> **not reproduced** (a difference "
+            "counts beyond 28.3 points, 2 sd of the base's seeds)") in md
+    assert "- latent tokens: the paper's best is 8; here 1: 10.0, 8: 60.0 -> **reproduced**" in md
+    assert "worse than the base: 1" in md
     assert "| codebook size | 512 |" in md and "not run" in md
     assert md.splitlines()[2].count("|") == next(line for line in md.splitlines() if "| 512 |" in line).count("|")
     gaps = missing(rows, [])
