@@ -163,30 +163,25 @@ def insertion_expert(
     return WaypointExpert(left, right)
 
 
-def object_poses(task: str, seed: int) -> np.ndarray:
-    """The object poses gym-aloha's env gives `reset(seed)`: (7,) cube, or (14,) peg + socket."""
-    from gym_aloha.utils import sample_box_pose, sample_insertion_pose
-
-    return sample_box_pose(seed) if task == "transfer_cube" else np.concatenate(sample_insertion_pose(seed))
+def tcp_pose(link_xyz: np.ndarray, link_quat: np.ndarray) -> np.ndarray:
+    """(7,) pose of the point between the fingertips, `TCP_OFFSET` ahead of the gripper link, as way-points use."""
+    return np.concatenate([link_xyz + quat_rotate(link_quat, np.array([TCP_OFFSET, 0.0, 0.0])), link_quat])
 
 
-def expert_joint_actions(task: str, seed: int, episode_length: int = EPISODE_LENGTH) -> np.ndarray:
-    """Runs the `transfer_cube` way-point expert in the end-effector scene from `reset(seed)`'s object poses; returns
+def transfer_cube_actions(seed: int, episode_length: int = EPISODE_LENGTH) -> np.ndarray:
+    """Runs the `transfer_cube` way-point expert in the end-effector scene from `reset(seed)`'s cube pose; returns
     the `(episode_length, 14)` joint-position actions (joint positions reached after each step + gripper commands)."""
-    if task != "transfer_cube":
-        raise ValueError(f"The end-effector replay expert is for transfer_cube; {task!r} runs closed-loop.")
-    env = make_dm_env(task, end_effector=True)
+    from gym_aloha.utils import sample_box_pose
+
+    env = make_dm_env("transfer_cube", end_effector=True)
     env.reset()
     physics = env.physics
-    physics.data.qpos[16:] = object_poses(task, seed)  # the EE scene samples unseeded poses; use the seeded ones
+    physics.data.qpos[16:] = sample_box_pose(seed)  # the EE scene samples an unseeded pose; use the seeded one
     for i, side in enumerate(("left", "right")):  # start each mocap body where its gripper is
         physics.data.mocap_pos[i] = physics.named.data.xpos[f"vx300s_{side}/gripper_link"]
         physics.data.mocap_quat[i] = physics.named.data.xquat[f"vx300s_{side}/gripper_link"]
     physics.forward()
-    left_pose, right_pose = (
-        np.concatenate([p + quat_rotate(q, np.array([TCP_OFFSET, 0.0, 0.0])), q])
-        for p, q in zip(physics.data.mocap_pos.copy(), physics.data.mocap_quat.copy())
-    )
+    left_pose, right_pose = (tcp_pose(p, q) for p, q in zip(physics.data.mocap_pos, physics.data.mocap_quat))
     expert = transfer_cube_expert(left_pose, right_pose, physics.data.qpos[16:19].copy())
     actions = np.empty((episode_length, 14))
     for t in range(episode_length):
@@ -250,10 +245,7 @@ def insertion_actions(seed: int, episode_length: int = EPISODE_LENGTH) -> np.nda
         env.reset(seed=seed)
         physics = env.physics
         qpos = physics.data.qpos
-        poses = []
-        for side in ("left", "right"):
-            link, quat = _link_pose(physics, side)
-            poses.append(np.concatenate([link + quat_rotate(quat, np.array([TCP_OFFSET, 0.0, 0.0])), quat]))
+        poses = (tcp_pose(*_link_pose(physics, side)) for side in ("left", "right"))
         expert = insertion_expert(*poses, qpos[16:19].copy(), qpos[23:26].copy())
         command = np.concatenate([qpos[0:6], [0.0], qpos[8:14], [0.0]])
         actions = np.empty((episode_length, 14))
@@ -278,7 +270,7 @@ def expert_actions(task: str, seed: int, episode_length: int = EPISODE_LENGTH) -
     """The expert's `(episode_length, 14)` joint-position actions for `reset(seed)` of the joint scene."""
     if task == "insertion":
         return insertion_actions(seed, episode_length)
-    return expert_joint_actions(task, seed, episode_length)
+    return transfer_cube_actions(seed, episode_length)
 
 
 def replay(
