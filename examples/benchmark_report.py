@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import shlex
 import shutil
 import statistics
 from collections import defaultdict
@@ -347,12 +348,12 @@ def ablation_table(rows: list[dict]) -> str:
                 f"{tol:.1f} points, 2 sd of the base's seeds)"
                 + (f"; better than the base: {', '.join(map(str, better))}" if better else "")
                 + (f"; worse than the base: {', '.join(map(str, worse))}" if worse else ""))
-    out += ["", *verdicts, "", "Commands: as `discrete:x0` in the MT10 table, plus the run's flags:", ""]
+    out += ["", *verdicts, "", f"Commands: as `{ABLATION_BASE}` in the MT10 table, plus the run's own policy flags:", ""]
     ablated = {id(r): r for group in by_setting.values() for r in group if r["policy"] != ABLATION_BASE}
+    base_flags = set(shlex.split(base[0]["train_cmd"]))
     for r in sorted(ablated.values(), key=lambda r: (r["policy"], r["seed"])):
-        extra = r["train_cmd"].split("--policy.prediction_type=sample", 1)[-1].split("--dataset.", 1)[0].strip()
-        out.append(f"- `{r['policy']}` seed {r['seed']}: `--policy.prediction_type=sample {extra}` "
-                   f"({r['date']}, commit {r['commit']})")
+        extra = [f for f in shlex.split(r["train_cmd"]) if f.startswith("--policy.") and f not in base_flags]
+        out.append(f"- `{r['policy']}` seed {r['seed']}: `{shlex.join(extra)}` ({r['date']}, commit {r['commit']})")
     return "\n".join(out) + "\n"
 
 
@@ -464,6 +465,7 @@ def main() -> None:
     all_rows = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
     rows = [r for r in all_rows if not r["policy"].startswith(ABLATION_PREFIX)]
     speed = _load(RESULTS / "speed.jsonl")
+    embodiments = _load(RESULTS / "embodiments.jsonl")
     success_md, summary = success_tables(rows) if rows else ("No success runs yet.\n", {})
     figs = []
     if rows:
@@ -535,10 +537,10 @@ cameras at 64x64, 9-D joint state, 7-D end-effector velocity actions, 160-step e
 `--env.type=franka_kitchen`). Discrete Policy: the CPU flag set + `--policy.prediction_type=sample`; ACT: the
 MetaWorld benchmarks' size class, no pretrained backbone.
 
-{embodiment_table(_load(RESULTS / "embodiments.jsonl"))}
+{embodiment_table(embodiments)}
 ## Not measured yet
 
-""" + "\n".join(f"- {g}" for g in missing(all_rows, speed, _load(RESULTS / "embodiments.jsonl"))) + "\n"
+""" + "\n".join(f"- {g}" for g in missing(all_rows, speed, embodiments)) + "\n"
     (REPO / "BENCHMARKS.md").write_text(doc)
     readme = REPO / "README.md"
     text = readme.read_text()

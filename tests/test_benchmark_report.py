@@ -88,6 +88,7 @@ def test_ablation_table_reads_the_changed_factor_from_each_command():
             "counts beyond 28.3 points, 2 sd of the base's seeds)") in md
     assert "- latent tokens: the paper's best is 8; here 1: 10.0, 8: 60.0 -> **reproduced**" in md
     assert "worse than the base: 1" in md
+    assert "- `discrete:ablation_chunk32` seed 1: `--policy.chunk_size=32` (d, commit c)" in md
     assert "| codebook size | 512 |" in md and "not run" in md
     assert md.splitlines()[2].count("|") == next(line for line in md.splitlines() if "| 512 |" in line).count("|")
     gaps = missing(rows, [])
