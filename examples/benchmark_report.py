@@ -416,7 +416,9 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
     if not any(r["embodiment"] == "aloha" and "insertion" in r["tasks"] for r in embodiments):
         gaps.append("ALOHA `insertion` and the two-task ALOHA run (`TASKS='transfer_cube,insertion'`): no policy "
                     "trained yet (the insertion expert works: README, Bimanual ALOHA)")
-    gaps.append("LIBERO: hf-libero pins mujoco<3.4, this plugin mujoco==3.8.1 (a separate environment is needed)")
+    gaps.append("LIBERO: installs beside this plugin in a venv of its own (hf-libero pins mujoco<3.4), but its scene "
+                "meshes come from the Hub dataset lerobot/libero-assets, unreachable here: a reset fails "
+                "(examples/libero_probe.sh)")
     sets = {r["tasks"] for r in rows}
     seeds = defaultdict(set)
     for r in rows:
