@@ -32,6 +32,11 @@ PEER_NOTES = {
 }
 README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
 ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
+
+
+def is_peer(policy: str) -> bool:
+    """A LeRobot policy rather than one of our Discrete Policy variants (`discrete`, `discrete:<variant>`)."""
+    return not policy.startswith("discrete")
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
 ABLATION_FACTORS = [
     ("chunk size", "chunk_size", (16, 32)),
@@ -90,11 +95,11 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
                      ",".join(str(r["seed"]) for r in runs), f"{statistics.mean(r['train_s'] for r in runs):.0f}",
                      f"{statistics.mean(r['eval_s'] for r in runs):.0f}", note]
             out.append("| " + " | ".join(cells) + " |")
-        peers = {p: v for p, v in summary[(tier, tasks)].items() if not p.startswith("discrete")}
+        peers = {p: v for p, v in summary[(tier, tasks)].items() if is_peer(p)}
         if peers:
             best = max(peers, key=lambda p: peers[p][0])
             out.append("")
-            for ours in (p for p in summary[(tier, tasks)] if p.startswith("discrete")):
+            for ours in (p for p in summary[(tier, tasks)] if not is_peer(p)):
                 gap = summary[(tier, tasks)][ours][0] - peers[best][0]
                 target = "meets" if gap >= 10 else "misses"
                 out.append(f"`{ours}` minus the best peer (`{best}`): **{gap:+.1f} points** ({target} the "
@@ -363,10 +368,13 @@ def scaling_table(rows: list[dict], summary: dict) -> str:
     tasks_of = {r["tasks"]: set(r["per_task_success"]) for r in rows if r["tier"] == "S"}
     if not tasks_of:
         return "Not measured yet.\n"
-    largest = max(tasks_of, key=lambda t: len(tasks_of[t]))
+    # The largest set that contains another one tops the chain: a bigger set with no subset measured (LeRobot's
+    # `medium` group beside MT10) is a table of its own, not a point on this curve.
+    nesting = [t for t in tasks_of if any(tasks_of[u] < tasks_of[t] for u in tasks_of)]
+    if not nesting:
+        return "Not measured yet: no task set contains another.\n"
+    largest = max(nesting, key=lambda t: len(tasks_of[t]))
     chain = sorted((t for t in tasks_of if tasks_of[t] <= tasks_of[largest]), key=lambda t: len(tasks_of[t]))
-    if len(chain) < 2:
-        return "Not measured yet: one task set only.\n"
     policies = sorted({p for t in chain for p in summary[("S", t)] if not p.startswith(ABLATION_PREFIX)
                        and sum(p in summary[("S", u)] for u in chain) > 1})
     header = ["policy", *(f"{len(tasks_of[t])} tasks" for t in chain)]
@@ -378,7 +386,7 @@ def scaling_table(rows: list[dict], summary: dict) -> str:
     gaps = []
     for t in chain:
         pol = summary[("S", t)]
-        peers = {p: v[0] for p, v in pol.items() if not p.startswith("discrete")}
+        peers = {p: v[0] for p, v in pol.items() if is_peer(p)}
         if ABLATION_BASE in pol and peers:
             best = max(peers, key=peers.get)
             gaps.append((len(tasks_of[t]), pol[ABLATION_BASE][0] - peers[best], best))

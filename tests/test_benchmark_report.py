@@ -109,3 +109,15 @@ def test_scaling_table_follows_the_margin_over_nested_task_sets():
     assert "+5.0 -> +0.0 points (does not widen" in md
     common = md[md.index("tasks every set shares"):]
     assert "| `discrete:x0` | 70.0 | 60.0 |" in common and "| `diffusion` | 65.0 | 50.0 |" in common
+
+
+def test_scaling_table_ignores_a_larger_set_that_nests_nothing():
+    nested = [_mt_row("discrete:x0", 1, 60, 40, ""),
+              {**_mt_row("discrete:x0", 1, 60, 40, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": 70},
+               "mean_success": 70.0}]
+    group = {**_mt_row("discrete:x0", 1, 60, 40, ""), "tasks": "medium", "mean_success": 30.0,
+             "per_task_success": {t: 30.0 for t in ("basketball-v3", "bin-picking-v3", "box-close-v3")}}
+    md = scaling_table(nested + [group], success_tables(nested + [group])[1])
+    assert "| policy | 1 tasks | 2 tasks |" in md and "3 tasks" not in md
+    assert "Not measured yet" in scaling_table([group], success_tables([group])[1])
+
