@@ -263,8 +263,28 @@ def embodiment_table(rows: list[dict]) -> str:
             out.append(f"| `{r['policy']}` | " + " | ".join(f"{r['per_task_success'][t]:.0f} %" for t in names)
                        + f" | {r['mean_success']:.1f} % | {r['steps']} x {r['batch_size']} | "
                        f"{r['train_s'] or 0:.0f} | {r['eval_s'] or 0:.0f} |")
+        staged = [r for r in group if r.get("max_rewards")] if embodiment in REWARD_STAGES else []
+        if staged:
+            out += ["", f"Highest reward stage each episode reached ({REWARD_STAGES[embodiment]}), episodes per stage:",
+                    "", "| policy | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+            out += [f"| `{r['policy']}` | " + " | ".join(_stage_counts(r["max_rewards"][t]) for t in names) + " |"
+                    for r in staged]
         out.append("\n" + "; ".join(sorted({f"{r['date']} at {r['commit']}: `{r['command']}`" for r in group})) + "\n")
     return "\n".join(out)
+
+
+# Envs whose reward counts sub-goals reached, so a failed episode still shows how far the policy got.
+REWARD_STAGES = {"aloha": "gym-aloha's 0-4: transfer_cube 1 right gripper touches the cube, 2 lifts it, 3 left "
+                          "gripper touches it, 4 holds it in the air; insertion 1 both grippers touch peg and socket, "
+                          "2 both lifted, 3 peg touches socket in the air, 4 peg touches the pin"}
+
+
+def _stage_counts(max_rewards: list[float]) -> str:
+    """`[2, 0, 2, 1]` -> `0:1 1:1 2:2` (episodes per highest stage reached)."""
+    counts = defaultdict(int)
+    for m in max_rewards:
+        counts[int(m)] += 1
+    return " ".join(f"{k}:{v}" for k, v in sorted(counts.items()))
 
 
 def _policy_flag(cmd: str, key: str) -> int | None:
@@ -281,8 +301,8 @@ def ablation_settings(rows: list[dict]) -> tuple[list[dict], dict, dict[tuple, l
     ablations = [r for r in rows if r["policy"].startswith(ABLATION_PREFIX)]
     if not ablations:
         return [], {}, {}
-    tasks, steps = ablations[0]["tasks"], ablations[0]["steps"]
-    runs = [r for r in rows if r["tasks"] == tasks and r["steps"] == steps
+    tier, tasks, steps = ablations[0]["tier"], ablations[0]["tasks"], ablations[0]["steps"]
+    runs = [r for r in rows if r["tier"] == tier and r["tasks"] == tasks and r["steps"] == steps
             and (r["policy"] == ABLATION_BASE or r["policy"].startswith(ABLATION_PREFIX))]
     base = [r for r in runs if r["policy"] == ABLATION_BASE]
     if not base:
@@ -427,20 +447,22 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
     gaps.append("LIBERO: installs beside this plugin in a venv of its own (hf-libero pins mujoco<3.4), but its scene "
                 "meshes come from the Hub dataset lerobot/libero-assets, unreachable here: a reset fails "
                 "(examples/libero_probe.sh)")
-    sets = {r["tasks"] for r in rows}
+    sets = {(r["tier"], r["tasks"]) for r in rows}
     seeds = defaultdict(set)
     for r in rows:
         if not r["policy"].startswith(ABLATION_PREFIX):
-            seeds[(r["tasks"], r["policy"])].add(r["seed"])
-    if "mt10" not in sets:
+            seeds[(r["tier"], r["tasks"], r["policy"])].add(r["seed"])
+    if ("S", "mt10") not in sets:
         gaps.append("Tier S MT10")
     for group in ("medium", "hard"):
-        if group not in sets:
+        if ("S", group) not in sets:
             gaps.append(f"Tier S LeRobot `{group}` group")
-    few = sorted(f"{p} on {t}" for (t, p), s in seeds.items() if len(s) < 3)
+    if ("V", "mt10") not in sets:
+        gaps.append("Tier V (vision) MT10: no run yet (`benchmark_success.py --tier V`, module docstring)")
+    few = sorted(f"{p} on Tier {tier} {t}" for (tier, t, p), s in seeds.items() if len(s) < 3)
     if few:
         gaps.append("3 training seeds (only 1-2 for: " + ", ".join(few) + ")")
-    if len(sets) < 3:
+    if len({t for tier, t in sets if tier == "S"}) < 3:
         gaps.append("nested task sets for success vs number of tasks (2 -> 5 -> 10)")
     base, _, by_setting = ablation_settings(rows)
     if not base:
@@ -453,7 +475,6 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
         thin = sorted({f"{name} {v}" for (name, v), group in by_setting.items() if len({g["seed"] for g in group}) < 3})
         if thin:
             gaps.append("Table 5 ablations with 3 training seeds (fewer for: " + ", ".join(thin) + ")")
-    gaps.append("Tier V (vision): no run yet (an hour per policy on this CPU)")
     gaps.append("`vqbet`: LeRobot's VQ-BeT takes exactly one camera and no state-only input, so no Tier S row")
     if not speed:
         gaps.append("the speed table")
@@ -498,8 +519,11 @@ the harness command named next to it); do not edit by hand.
   predicts 16-action chunks and executes 8; one size class for all (transformer width 128, UNet [64,128,256]);
   no pretrained weights anywhere (none can be downloaded here). Per-policy details:
   `examples/benchmark_success.py`'s docstring.
-- Evaluation: stock `lerobot-eval --env.type=metaworld_cameras --env.cameras=[]` (this plugin's MetaWorld env,
-  state only), 10 episodes per task, env seeds from 1000, episodes of 200 steps (the slowest expert demo: 138).
+  Tier V: `--layout cameras --cameras corner2,corner3 --image_size N --no_environment_state` (two fixed cameras,
+  hand xyz + gripper, the instruction; objects only in the images).
+- Evaluation: stock `lerobot-eval --env.type=metaworld_cameras` (this plugin's MetaWorld env; Tier S
+  `--env.cameras=[]`, state only; Tier V the same two cameras at the same size), 10 episodes per task, env seeds from
+  1000, episodes of 200 steps (the slowest expert demo: 138).
 - Wall times (`train s`, `eval s`) are those of runs that shared the 2 cores with other runs and analysis jobs:
   compare them loosely; the speed table below is measured with nothing else running.
 - Harness: `python examples/benchmark_success.py --tasks <set> --seeds 1,2,3 --steps N --out DIR` (one command per

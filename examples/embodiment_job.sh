@@ -75,5 +75,5 @@ for policy in $POLICIES; do
   echo "$policy:"
   python examples/success_table.py "$run/eval/eval_info.json" "$TASKS"
   python examples/embodiment_result.py --embodiment "$EMBODIMENT" --policy "$policy" --tasks "$TASKS" --run "$run" \
-    --demos_log "$DATA.demos.log" --command "EMBODIMENT=$EMBODIMENT TASKS='$TASKS' EPISODES=$EPISODES STEPS=$STEPS BATCH_SIZE=$BATCH_SIZE POLICIES=$policy bash examples/embodiment_job.sh"
+    --demos_log "$DATA.demos.log" --command "EMBODIMENT=$EMBODIMENT OUT=$OUT TASKS='$TASKS' CAMERAS=$CAMERAS HEIGHT=$HEIGHT EPISODES=$EPISODES STEPS=$STEPS BATCH_SIZE=$BATCH_SIZE POLICIES=$policy bash examples/embodiment_job.sh"
 done

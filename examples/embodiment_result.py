@@ -4,7 +4,8 @@
         --run outputs/aloha/transfer_cube/act --demos_log outputs/aloha/data_transfer_cube.demos.log \
         --out examples/results/embodiments.jsonl
 
-Reads per-task success from the run's `eval/eval_info.json`, the expert's success per task from the demo
+Reads per-task success and each episode's highest reward from the run's `eval/eval_info.json` (ALOHA's reward
+counts the stages reached, 0-4, so it shows how far a failing policy gets), the expert's success per task from the demo
 generator's log ("expert success <task>: N%"), wall times from the `train.log` / `eval.log` lines `/usr/bin/time`
 wrote, steps and batch size from the checkpoint's `train_config.json`, and records `--command` (the job command
 line that produced the run) as given. Rewrites an existing line for the same (embodiment, tasks, policy).
@@ -35,6 +36,7 @@ def main() -> None:
         tasks[e["task_id"]]: 100.0 * sum(e["metrics"]["successes"]) / len(e["metrics"]["successes"])
         for e in info["per_task"]
     }
+    max_rewards = {tasks[e["task_id"]]: e["metrics"]["max_rewards"] for e in info["per_task"]}
     expert = {t: float(v) for t, v in re.findall(r"expert success (.+?): (\d+)%", args.demos_log.read_text())}
     walls = {}
     for phase in ("train", "eval"):
@@ -47,6 +49,7 @@ def main() -> None:
         "policy": args.policy,
         "per_task_success": per_task,
         "mean_success": sum(per_task.values()) / len(per_task),
+        "max_rewards": max_rewards,
         "episodes_per_task": len(info["per_task"][0]["metrics"]["successes"]),
         "expert_success": {t: expert.get(t) for t in tasks},
         "steps": train_cfg["steps"],

@@ -31,8 +31,9 @@ def test_success_table_means_spread_and_gap():
     assert "| `discrete` | 70 | 50 | **60.0** | 14.1 | 1,2 |" in md
     assert "`discrete` minus the best peer (`act`): **+20.0 points** (meets" in md
     gaps = missing(rows, [])
-    assert any("3 training seeds" in g and "discrete on reach-v3,push-v3" in g for g in gaps)
+    assert any("3 training seeds" in g and "discrete on Tier S reach-v3,push-v3" in g for g in gaps)
     assert any("Tier S MT10" in g for g in gaps) and any("speed table" in g for g in gaps)
+    assert any("Tier V (vision) MT10" in g for g in gaps)
 
 
 def test_speed_ratios_are_computed_from_the_rows():
@@ -66,6 +67,17 @@ def test_embodiment_table_shows_expert_and_policies_per_task():
     discrete = lines.index("| `discrete` | 90 % | 40 % | 65.0 % | 100 x 8 | 5 | 6 |")
     assert discrete < lines.index("| `act` | 20 % | 0 % | 10.0 % | 100 x 8 | 5 | 6 |")  # best first
     assert embodiment_table([]).startswith("Not measured yet")
+    assert "reward stage" not in md  # FrankaKitchen's reward is success itself
+
+
+def test_embodiment_table_counts_the_aloha_reward_stages_reached():
+    row = {"embodiment": "aloha", "tasks": "transfer_cube", "episodes_per_task": 4, "steps": 100, "batch_size": 8,
+           "train_s": 5.0, "eval_s": 6.0, "commit": "c", "date": "d", "command": "job", "policy": "discrete",
+           "expert_success": {"transfer_cube": 56.0}, "per_task_success": {"transfer_cube": 25.0},
+           "mean_success": 25.0, "max_rewards": {"transfer_cube": [2.0, 0.0, 4.0, 2.0]}}
+    md = embodiment_table([row])
+    assert "Highest reward stage each episode reached" in md
+    assert "| `discrete` | 0:1 2:2 4:1 |" in md
 
 
 def _mt_row(policy, seed, a, b, flags, tasks="reach-v3,push-v3"):
