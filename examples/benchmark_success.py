@@ -180,10 +180,13 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
         f"--eval.n_episodes={args.eval_episodes}", f"--eval.batch_size={args.eval_episodes}",
         "--eval.use_async_envs=false", f"--seed={EVAL_SEED}", f"--output_dir={eval_dir}",
     ]
+    commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
+                            text=True).stdout.strip()  # the code that runs, not what HEAD is when it ends
     run_dir.mkdir(parents=True, exist_ok=True)
     shutil.rmtree(train_dir, ignore_errors=True)
     shutil.rmtree(eval_dir, ignore_errors=True)
     train_s = run_logged(train_cmd, run_dir / "train.log", env)
+    load = os.getloadavg()[2]  # other work on the machine (e.g. other harnesses) slows the wall times
     eval_s = run_logged(eval_cmd, run_dir / "eval.log", env)
     per_task = per_task_success(json.loads((eval_dir / "eval_info.json").read_text()), tasks)
     return {
@@ -196,8 +199,7 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
         "train_cmd": shlex.join(train_cmd), "eval_cmd": shlex.join(eval_cmd),
         "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU",
-        "commit": subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
-                                 text=True).stdout.strip(),
+        "commit": commit, "load_avg_15min": round(load, 2),
     }
 
 
