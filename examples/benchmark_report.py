@@ -116,13 +116,18 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
     return "\n".join(out), summary
 
 
-def success_plot(rows: list[dict], path: Path) -> Path | None:
+def success_plot(rows: list[dict], path: Path, tier: str = "S") -> Path | None:
+    """Bars of per-task success per policy on one tier's MT10 (its largest set where MT10 was not run)."""
+    rows = [r for r in rows if r["tier"] == tier]
+    if not rows:
+        return None
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    largest = max({r["tasks"] for r in rows}, key=lambda t: len(next(r for r in rows if r["tasks"] == t)["per_task_success"]))
+    largest = "mt10" if any(r["tasks"] == "mt10" for r in rows) else max(
+        {r["tasks"] for r in rows}, key=lambda t: len(next(r for r in rows if r["tasks"] == t)["per_task_success"]))
     sel = [r for r in rows if r["tasks"] == largest]
     policies = sorted({r["policy"] for r in sel})
     tasks = list(sel[0]["per_task_success"])
@@ -135,7 +140,7 @@ def success_plot(rows: list[dict], path: Path) -> Path | None:
     ax.set_xticks([j + 0.4 - width / 2 for j in range(len(tasks))], [_short(t) for t in tasks], rotation=30, ha="right")
     ax.set_ylabel("success %")
     ax.set_ylim(0, 100)
-    ax.set_title(f"Tier S, {largest}: success per task")
+    ax.set_title(f"Tier {tier}, {largest}: success per task")
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -143,17 +148,18 @@ def success_plot(rows: list[dict], path: Path) -> Path | None:
     return path
 
 
-def scaling_plot(summary: dict, path: Path) -> Path | None:
-    sets = sorted(summary, key=lambda k: len(k[1].split(",")) if k[1] != "mt10" else 10)
-    if len(sets) < 2:
+def scaling_plot(rows: list[dict], summary: dict, path: Path) -> Path | None:
+    chain, tasks_of = nested_chain(rows)
+    if not chain:
         return None
+    sets = [("S", t) for t in chain]
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5, 3.5))
-    n_tasks = {k: (10 if k[1] == "mt10" else len(k[1].split(","))) for k in sets}
+    n_tasks = {k: len(tasks_of[k[1]]) for k in sets}
     for p in sorted({p for k in sets for p in summary[k]}):
         xs = [n_tasks[k] for k in sets if p in summary[k]]
         ax.plot(xs, [summary[k][p][0] for k in sets if p in summary[k]], marker="o", label=p)
@@ -384,19 +390,26 @@ def ablation_table(rows: list[dict]) -> str:
     return "\n".join(out) + "\n"
 
 
+def nested_chain(rows: list[dict]) -> tuple[list[str], dict[str, set]]:
+    """Tier S task sets nested in one another, smallest first (empty if none contains another), and each set's tasks.
+
+    The largest set that contains another one tops the chain: a bigger set with no subset measured (LeRobot's
+    `medium` group beside MT10) is a table of its own, not a point on this curve."""
+    tasks_of = {r["tasks"]: set(r["per_task_success"]) for r in rows if r["tier"] == "S"}
+    nesting = [t for t in tasks_of if any(tasks_of[u] < tasks_of[t] for u in tasks_of)]
+    if not nesting:
+        return [], tasks_of
+    largest = max(nesting, key=lambda t: len(tasks_of[t]))
+    chain = sorted((t for t in tasks_of if tasks_of[t] <= tasks_of[largest]), key=lambda t: len(tasks_of[t]))
+    return chain, tasks_of
+
+
 def scaling_table(rows: list[dict], summary: dict) -> str:
     """Success vs number of tasks on nested Tier S task sets (each a subset of the largest), and how our margin over
     the best peer measured on each set changes with it (the paper: MT-5 -> MT-12 widened it from 25 to 32.5)."""
-    tasks_of = {r["tasks"]: set(r["per_task_success"]) for r in rows if r["tier"] == "S"}
-    if not tasks_of:
-        return "Not measured yet.\n"
-    # The largest set that contains another one tops the chain: a bigger set with no subset measured (LeRobot's
-    # `medium` group beside MT10) is a table of its own, not a point on this curve.
-    nesting = [t for t in tasks_of if any(tasks_of[u] < tasks_of[t] for u in tasks_of)]
-    if not nesting:
-        return "Not measured yet: no task set contains another.\n"
-    largest = max(nesting, key=lambda t: len(tasks_of[t]))
-    chain = sorted((t for t in tasks_of if tasks_of[t] <= tasks_of[largest]), key=lambda t: len(tasks_of[t]))
+    chain, tasks_of = nested_chain(rows)
+    if not chain:
+        return "Not measured yet: no Tier S task set contains another.\n"
     policies = sorted({p for t in chain for p in summary[("S", t)] if not p.startswith(ABLATION_PREFIX)
                        and sum(p in summary[("S", u)] for u in chain) > 1})
     header = ["policy", *(f"{len(tasks_of[t])} tasks" for t in chain)]
@@ -477,7 +490,8 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
         thin = sorted({f"{name} {v}" for (name, v), group in by_setting.items() if len({g["seed"] for g in group}) < 3})
         if thin:
             gaps.append("Table 5 ablations with 3 training seeds (fewer for: " + ", ".join(thin) + ")")
-    gaps.append("`vqbet`: LeRobot's VQ-BeT takes exactly one camera and no state-only input, so no Tier S row")
+    gaps.append("`vqbet`: LeRobot's VQ-BeT takes exactly one camera and no state-only input, so no Tier S row, and "
+                "Tier V has two cameras")
     if not speed:
         gaps.append("the speed table")
     return gaps
@@ -502,8 +516,8 @@ def main() -> None:
     success_md, summary = success_tables(rows) if rows else ("No success runs yet.\n", {})
     figs = []
     if rows:
-        figs.append(success_plot(rows, FIGURES / "tier_s_success_per_task.png"))
-    scaling_fig = scaling_plot(summary, FIGURES / "tier_s_success_vs_tasks.png") if rows else None
+        figs += [success_plot(rows, FIGURES / f"tier_{t.lower()}_success_per_task.png", t) for t in ("S", "V")]
+    scaling_fig = scaling_plot(rows, summary, FIGURES / "tier_s_success_vs_tasks.png") if rows else None
     fig_md = "\n".join(f"![{f.stem}](examples/figures/{f.name})" for f in figs if f)
     scaling_md = scaling_table(rows, summary) + (
         f"\n![{scaling_fig.stem}](examples/figures/{scaling_fig.name})\n" if scaling_fig else "")
