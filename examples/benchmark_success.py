@@ -238,6 +238,8 @@ def main() -> None:
                         help="recompute per-task success and codebook stats of the rows in results.jsonl from their "
                              "run folders (eval_info.json, codebook_health.json), then exit")
     args = parser.parse_args()
+    if args.tier == "S":
+        args.image_size = 64  # no images; keeps the CPU flag set's resize what every Tier S command recorded
     if args.rescore:
         rescore(args.out / "results.jsonl")
         return
