@@ -33,10 +33,6 @@ PEER_NOTES = {
 README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
 ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 
-
-def is_peer(policy: str) -> bool:
-    """A LeRobot policy rather than one of our Discrete Policy variants (`discrete`, `discrete:<variant>`)."""
-    return not policy.startswith("discrete")
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
 ABLATION_FACTORS = [
     ("chunk size", "chunk_size", (16, 32)),
@@ -58,6 +54,11 @@ PAPER_TABLE5 = {
 
 def _short(task: str) -> str:
     return task.removesuffix("-v3")
+
+
+def is_peer(policy: str) -> bool:
+    """A LeRobot policy rather than one of our Discrete Policy variants (`discrete`, `discrete:<variant>`)."""
+    return not policy.startswith("discrete")
 
 
 def _load(path: Path | None) -> list[dict]:
@@ -477,7 +478,7 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
     few = sorted(f"{p} on Tier {tier} {t}" for (tier, t, p), s in seeds.items() if len(s) < 3)
     if few:
         gaps.append("3 training seeds (only 1-2 for: " + ", ".join(few) + ")")
-    if len({t for tier, t in sets if tier == "S"}) < 3:
+    if len(nested_chain(rows)[0]) < 3:
         gaps.append("nested task sets for success vs number of tasks (2 -> 5 -> 10)")
     base, _, by_setting = ablation_settings(rows)
     if not base:
