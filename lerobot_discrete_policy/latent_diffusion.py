@@ -3,6 +3,10 @@
 A 1-D conditional UNet `H(z^k, l, o, k)` over the `n_latent` quantized tokens (channels = latent_dim) predicts the
 noise; DDIM (diffusers) denoises Gaussian noise into `z_h` at inference. Latents are standardized with statistics
 taken from the first stage-2 batch, because raw codebook vectors are not at the unit scale DDIM assumes.
+
+Each block's FiLM layer reads `[step embedding, observation]`; the observation part is the larger one (2048 of
+2176 inputs at the paper size with two cameras, 42 % of the UNet's weights) and does not change across DDIM steps,
+so `sample` computes it once per chunk (`observation_film`) instead of once per step.
 """
 
 from __future__ import annotations
@@ -19,6 +23,34 @@ from torch import Tensor, nn
 
 from .configuration_discrete import DiscreteConfig
 from .distributed import all_reduce_sum_
+
+
+class FiLMResidualBlock1d(DiffusionConditionalResidualBlock1d):
+    """LeRobot's conditional residual block with its FiLM input split into step and observation parts.
+
+    `Linear(Mish([s; c])) = W_s Mish(s) + (W_c Mish(c) + b)` exactly (Mish is elementwise), so the bracket can be
+    computed once per observation. Parameters and state-dict keys are those of the parent block.
+    """
+
+    def __init__(self, in_channels: int, out_channels: int, step_embed_dim: int, **kwargs):
+        super().__init__(in_channels, out_channels, **kwargs)
+        self.step_embed_dim = step_embed_dim
+
+    def observation_film(self, global_cond: Tensor) -> Tensor:
+        """(B, global_cond_dim) -> the observation's share of the FiLM output, (B, cond_channels)."""
+        linear = self.cond_encoder[1]
+        return F.linear(F.mish(global_cond), linear.weight[:, self.step_embed_dim :], linear.bias)
+
+    def forward(self, x: Tensor, step_embed: Tensor, observation_film: Tensor) -> Tensor:
+        """x: (B, in_channels, T), step_embed: (B, step_embed_dim), observation_film: (B, cond_channels)."""
+        linear = self.cond_encoder[1]
+        film = F.linear(F.mish(step_embed), linear.weight[:, : self.step_embed_dim]) + observation_film
+        out = self.conv1(x)
+        if self.use_film_scale_modulation:
+            out = film[:, : self.out_channels, None] * out + film[:, self.out_channels :, None]
+        else:
+            out = out + film[:, :, None]
+        return self.conv2(out) + self.residual_conv(x)
 
 
 class LatentUnet1d(nn.Module):
@@ -48,6 +80,7 @@ class LatentUnet1d(nn.Module):
         )
         block = {
             "cond_dim": step_embed_dim + global_cond_dim,
+            "step_embed_dim": step_embed_dim,
             "kernel_size": kernel_size,
             "n_groups": n_groups,
             "use_film_scale_modulation": use_film_scale_modulation,
@@ -62,21 +95,21 @@ class LatentUnet1d(nn.Module):
         self.down = nn.ModuleList(
             nn.ModuleList(
                 [
-                    DiffusionConditionalResidualBlock1d(c_in, c_out, **block),
-                    DiffusionConditionalResidualBlock1d(c_out, c_out, **block),
+                    FiLMResidualBlock1d(c_in, c_out, **block),
+                    FiLMResidualBlock1d(c_out, c_out, **block),
                     nn.Conv1d(c_out, c_out, 3, 2, 1) if halve else nn.Identity(),
                 ]
             )
             for (c_in, c_out), halve in zip(in_out, resample, strict=True)
         )
         self.mid = nn.ModuleList(
-            [DiffusionConditionalResidualBlock1d(down_dims[-1], down_dims[-1], **block) for _ in range(2)]
+            [FiLMResidualBlock1d(down_dims[-1], down_dims[-1], **block) for _ in range(2)]
         )
         self.up = nn.ModuleList(
             nn.ModuleList(
                 [
-                    DiffusionConditionalResidualBlock1d(c_out * 2, c_in, **block),
-                    DiffusionConditionalResidualBlock1d(c_in, c_in, **block),
+                    FiLMResidualBlock1d(c_out * 2, c_in, **block),
+                    FiLMResidualBlock1d(c_in, c_in, **block),
                     nn.ConvTranspose1d(c_in, c_in, 4, 2, 1) if halve else nn.Identity(),
                 ]
             )
@@ -87,20 +120,34 @@ class LatentUnet1d(nn.Module):
             nn.Conv1d(down_dims[0], latent_dim, 1),
         )
 
-    def forward(self, x: Tensor, timestep: Tensor, global_cond: Tensor) -> Tensor:
-        """x: (B, n_latent, latent_dim), timestep: (B,), global_cond: (B, global_cond_dim) -> like x."""
+    def blocks(self) -> list[FiLMResidualBlock1d]:
+        """The FiLM blocks in the order `forward` runs them."""
+        return [m for m in [*self.down.modules(), *self.mid, *self.up.modules()] if isinstance(m, FiLMResidualBlock1d)]
+
+    def observation_film(self, global_cond: Tensor) -> list[Tensor]:
+        """(B, global_cond_dim) -> each block's observation FiLM term, reusable across diffusion steps."""
+        return [block.observation_film(global_cond) for block in self.blocks()]
+
+    def forward(
+        self, x: Tensor, timestep: Tensor, global_cond: Tensor | None = None, film: list[Tensor] | None = None
+    ) -> Tensor:
+        """x: (B, n_latent, latent_dim), timestep: (B,), and either global_cond (B, global_cond_dim) or its
+        precomputed `observation_film` -> like x."""
+        films = iter(film if film is not None else self.observation_film(global_cond))
+        step = self.step_encoder(timestep)
         x = x.transpose(1, 2)
-        cond = torch.cat([self.step_encoder(timestep), global_cond], dim=-1)
         skips = []
         for res1, res2, downsample in self.down:
-            x = res2(res1(x, cond), cond)
+            x = res1(x, step, next(films))
+            x = res2(x, step, next(films))
             skips.append(x)
             x = downsample(x)
         for res in self.mid:
-            x = res(x, cond)
+            x = res(x, step, next(films))
         for res1, res2, upsample in self.up:
             x = torch.cat([x, skips.pop()], dim=1)
-            x = upsample(res2(res1(x, cond), cond))
+            x = res1(x, step, next(films))
+            x = upsample(res2(x, step, next(films)))
         return self.final(x).transpose(1, 2)
 
 
@@ -165,8 +212,9 @@ class LatentDiffusion(nn.Module):
         b = global_cond.shape[0]
         shape = (b, self.config.n_latent, self.config.latent_dim)
         x = noise if noise is not None else torch.randn(shape, device=global_cond.device, dtype=global_cond.dtype)
+        film = self.denoiser.observation_film(global_cond)
         self.noise_scheduler.set_timesteps(self.config.num_inference_steps)
         for t in self.noise_scheduler.timesteps:
             ts = torch.full((b,), int(t), device=x.device, dtype=torch.long)
-            x = self.noise_scheduler.step(self.denoiser(x, ts, global_cond), t, x).prev_sample
+            x = self.noise_scheduler.step(self.denoiser(x, ts, film=film), t, x).prev_sample
         return x * self.latent_std + self.latent_mean

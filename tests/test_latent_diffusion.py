@@ -36,3 +36,22 @@ def test_latent_standardization_is_fitted_once_from_targets(text_encoder_path):
     mean_before = ld.latent_mean.clone()
     ld.loss(z + 100.0, torch.randn(64, 4))
     assert torch.equal(ld.latent_mean, mean_before)
+
+
+
+@pytest.mark.parametrize("scale", [True, False])
+def test_split_film_equals_lerobots_block_on_the_concatenated_condition(scale):
+    """The observation FiLM term computed once per chunk gives what LeRobot's block computes from [step; obs]."""
+    from lerobot.policies.diffusion.modeling_diffusion import DiffusionConditionalResidualBlock1d
+
+    unet = LatentUnet1d(latent_dim=8, n_latent=8, global_cond_dim=10, down_dims=[16, 32, 64],
+                        kernel_size=3, n_groups=8, step_embed_dim=16, use_film_scale_modulation=scale)
+    assert len(unet.blocks()) == 2 * 3 + 2 + 2 * 2
+    step, cond = torch.randn(3, 16), torch.randn(3, 10)
+    for block in unet.blocks():
+        block.cond_encoder[1].bias.data.normal_()
+        x = torch.randn(3, block.conv1.block[0].in_channels, 4)
+        reference = DiffusionConditionalResidualBlock1d.forward(block, x, torch.cat([step, cond], dim=-1))
+        torch.testing.assert_close(block(x, step, block.observation_film(cond)), reference)
+    z, t = torch.randn(3, 8, 8), torch.tensor([0, 5, 9])
+    torch.testing.assert_close(unet(z, t, film=unet.observation_film(cond)), unet(z, t, cond))
