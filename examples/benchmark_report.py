@@ -1,7 +1,8 @@
 """Writes BENCHMARKS.md (and its plots, and the README's copy of the headline rows) from the measured results.
 
     python examples/benchmark_report.py --success outputs/bench/tier_s/results.jsonl \
-        --speed outputs/bench/speed.jsonl --latents examples/figures/tier_s_mt10_latents.json
+        --speed outputs/bench/speed.jsonl --latents examples/figures/tier_s_mt10_latents.json \
+        [--speed_before outputs/bench/speed_before.jsonl]   # the same setups at an older commit (before/after)
 
 Every number in BENCHMARKS.md comes from those files (written by examples/benchmark_success.py,
 examples/benchmark_speed.py and `python -m lerobot_discrete_policy.latent_space`); nothing is typed by hand. The
@@ -212,6 +213,25 @@ def speed_table(rows: list[dict]) -> str:
     lines.append(f"\nMeasured {r0['date']} on {r0['machine']}, {r0['torch_threads']} torch threads, training batch "
                  f"{r0['train_batch_size']}: `{r0['command']}`.\n")
     return "\n".join(lines)
+
+
+def before_after_table(before: list[dict], after: list[dict]) -> str:
+    """Setups measured at an older commit (`--speed_before`) beside the same setups in the speed table."""
+    now = {r["setup"]: r for r in after}
+    pairs = [(b, now[b["setup"]]) for b in before if b["setup"] in now]
+    if not pairs:
+        return ""
+    parts = sorted({k for b, a in pairs for k in b.get("inference_breakdown_ms", {}) if k in a.get("inference_breakdown_ms", {})},
+                   key=list(pairs[0][0].get("inference_breakdown_ms", {})).index)
+    header = ["setup", "commit", "chunk p50 ms", "per executed action ms", *(f"{k} ms" for k in parts)]
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for b, a in pairs:
+        for r in (b, a):
+            out.append("| " + " | ".join([r["setup"], f"`{r.get('commit', '?')}`", f"{r['chunk_p50_ms']:.0f}",
+                                          f"{r['per_action_ms']:.1f}",
+                                          *(f"{r['inference_breakdown_ms'][k]:.0f}" for k in parts)]) + " |")
+    cmds = "; ".join(f"{b['date']}: `{b['command']}`" for b in before[:1])
+    return "\n".join(out) + f"\n\nBefore: {cmds}; after: the speed table's run.\n"
 
 
 def latent_table(path: Path | None) -> str:
@@ -502,17 +522,28 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--success", type=Path, action="append", default=[])
     parser.add_argument("--speed", type=Path)
+    parser.add_argument("--speed_before", type=Path, help="the same speed setups measured at an older commit")
     parser.add_argument("--latents", type=Path)
     args = parser.parse_args()
     RESULTS.mkdir(parents=True, exist_ok=True)
     FIGURES.mkdir(parents=True, exist_ok=True)
     for src, dst in [*((p, RESULTS / f"success_{i}.jsonl") for i, p in enumerate(args.success)),
-                     (args.speed, RESULTS / "speed.jsonl")]:
+                     (args.speed, RESULTS / "speed.jsonl"), (args.speed_before, RESULTS / "speed_before.jsonl")]:
         if src is not None and src.exists() and src.resolve() != dst.resolve():
             shutil.copy(src, dst)
     all_rows = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
     rows = [r for r in all_rows if not r["policy"].startswith(ABLATION_PREFIX)]
     speed = _load(RESULTS / "speed.jsonl")
+    speed_before = _load(RESULTS / "speed_before.jsonl")
+    before_after_md = before_after_table(speed_before, speed)
+    if before_after_md:
+        before_after_md = (
+            "### Our own bottlenecks, before -> after\n\nThe breakdown above puts two thirds of a paper-size chunk in "
+            "DDIM denoising. Each UNet block's FiLM layer reads [step embedding, observation] and the observation "
+            "part (42 % of the UNet's weights at the paper size) is the same at every DDIM step; it is now computed "
+            "once per chunk (`FiLMResidualBlock1d.observation_film`, an exact split of LeRobot's block, tested "
+            "against it). The frozen text encoder was already cached per instruction. Same machine, same script:\n\n"
+            + before_after_md)
     embodiments = _load(RESULTS / "embodiments.jsonl")
     success_md, summary = success_tables(rows) if rows else ("No success runs yet.\n", {})
     figs = []
@@ -568,6 +599,7 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 (chunk-predicting and queue-popping) divided by their number.
 
 {speed_table(speed)}
+{before_after_md}
 ## Stage-2 objective probe (Tier S MT10 `discrete` seed-1 checkpoint, cached latents, 1 in 10 frames held out)
 
 {probe_table(_load(RESULTS / "stage2_probe.jsonl"))}

@@ -193,7 +193,20 @@ def run_one(name: str, models: Path, args) -> dict:
     row["torch_threads"] = torch.get_num_threads()
     row["machine"] = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU"
     row["date"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    row["commit"] = package_commit()
     return row
+
+
+def package_commit() -> str:
+    """The commit of the checkout `lerobot_discrete_policy` was imported from (a before/after run may import an
+    older checkout through PYTHONPATH), with `+dirty` when that checkout has uncommitted changes."""
+    import lerobot_discrete_policy
+
+    where = str(Path(lerobot_discrete_policy.__file__).parent)
+    git = ["git", "-C", where]
+    commit = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run([*git, "status", "--porcelain", "--", "."], capture_output=True, text=True).stdout.strip()
+    return commit + ("+dirty" if dirty else "")
 
 
 def main() -> None:
@@ -224,7 +237,8 @@ def main() -> None:
             print(f"FAILED {name}:\n{proc.stderr[-3000:]}")
             continue
         row = json.loads(lines[-1][len("RESULT "):])
-        row["command"] = "python examples/benchmark_speed.py " + " ".join(sys.argv[1:])
+        prefix = f"PYTHONPATH={os.environ['PYTHONPATH']} " if os.environ.get("PYTHONPATH") else ""
+        row["command"] = prefix + "python examples/benchmark_speed.py " + " ".join(sys.argv[1:])
         with args.out.open("a") as f:
             f.write(json.dumps(row) + "\n")
         print(f"{name}: chunk p50 {row['chunk_p50_ms']:.0f} ms, per action {row['per_action_ms']:.1f} ms, "

@@ -133,3 +133,19 @@ def test_scaling_table_ignores_a_larger_set_that_nests_nothing():
     assert "| policy | 1 tasks | 2 tasks |" in md and "3 tasks" not in md
     assert "Not measured yet" in scaling_table([group], success_tables([group])[1])
 
+
+
+def test_before_after_pairs_setups_by_name_and_shows_both_commits():
+    from benchmark_report import before_after_table
+
+    row = {"setup": "discrete (paper size)", "chunk_p50_ms": 300.0, "per_action_ms": 20.0, "date": "d",
+           "command": "PYTHONPATH=/tmp/old python examples/benchmark_speed.py --only discrete",
+           "inference_breakdown_ms": {"observation encoder": 90.0, "DDIM denoising": 200.0}}
+    before = [{**row, "commit": "aaa"}, {**row, "setup": "act (default)", "commit": "aaa"}]
+    after = [{**row, "commit": "bbb", "chunk_p50_ms": 200.0, "inference_breakdown_ms": {"observation encoder": 90.0,
+                                                                                          "DDIM denoising": 100.0}}]
+    md = before_after_table(before, after)
+    assert "| discrete (paper size) | `aaa` | 300 | 20.0 | 90 | 200 |" in md
+    assert "| discrete (paper size) | `bbb` | 200 | 20.0 | 90 | 100 |" in md
+    assert "act (default)" not in md and "PYTHONPATH=/tmp/old" in md
+    assert before_after_table(before, []) == ""
