@@ -1,3 +1,7 @@
+import os
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -109,3 +113,19 @@ def test_state_only_env_renders_nothing_and_full_state_is_the_whole_observation(
     assert set(batch) == {"observation.state"} and batch["observation.state"].shape == (2, 39)
     env.close()
     full.close()
+
+
+def test_a_headless_lerobot_process_renders_without_mujoco_gl_set():
+    """lerobot-eval on a machine with no display and no MUJOCO_GL: plugin discovery must pick EGL before mujoco loads."""
+    code = (
+        "from lerobot.utils.import_utils import register_third_party_plugins\n"
+        "register_third_party_plugins()\n"
+        "from lerobot_discrete_policy.metaworld_env import MetaworldCamerasEnv\n"
+        "env = MetaworldCamerasEnv('reach-v3', ('corner2',), image_size=32)\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "print(obs['pixels']['corner2'].shape, obs['pixels']['corner2'].max() > 0)\n"
+    )
+    clean = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=clean)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["(32,", "32,", "3)", "True"]
