@@ -182,10 +182,22 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
     ]
     commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True).stdout.strip()  # the code that runs, not what HEAD is when it ends
-    run_dir.mkdir(parents=True, exist_ok=True)
-    shutil.rmtree(train_dir, ignore_errors=True)
-    shutil.rmtree(eval_dir, ignore_errors=True)
-    train_s = run_logged(train_cmd, run_dir / "train.log", env)
+    # A finished training is kept (train_done.json beside it) when only its evaluation failed: a re-run evaluates it.
+    done_marker = run_dir / "train_done.json"
+    trained = json.loads(done_marker.read_text()) if done_marker.exists() else None
+    if (trained is None or trained["train_cmd"] != shlex.join(train_cmd)
+            or not (train_dir / "checkpoints" / "last" / "pretrained_model").is_dir()):
+        run_dir.mkdir(parents=True, exist_ok=True)
+        done_marker.unlink(missing_ok=True)
+        shutil.rmtree(train_dir, ignore_errors=True)
+        shutil.rmtree(eval_dir, ignore_errors=True)
+        train_s = run_logged(train_cmd, run_dir / "train.log", env)
+        trained = {"train_cmd": shlex.join(train_cmd), "train_s": round(train_s, 1), "commit": commit}
+        done_marker.with_suffix(".tmp").write_text(json.dumps(trained))
+        done_marker.with_suffix(".tmp").replace(done_marker)
+    else:
+        print(f"{name} seed {seed} on {tasks}: training finished earlier ({done_marker}), evaluating it", flush=True)
+        shutil.rmtree(eval_dir, ignore_errors=True)
     load = os.getloadavg()[2]  # other work on the machine (e.g. other harnesses) slows the wall times
     eval_s = run_logged(eval_cmd, run_dir / "eval.log", env)
     per_task = per_task_success(json.loads((eval_dir / "eval_info.json").read_text()), tasks)
@@ -195,11 +207,11 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
         **({"cameras": list(TIER_V_CAMERAS), "image_size": args.image_size} if args.tier == "V" else {}),
         "per_task_success": per_task, "mean_success": sum(per_task.values()) / len(per_task),
         **(codebook_stats(run_dir) if policy == "discrete" else {}),
-        "train_s": round(train_s, 1), "eval_s": round(eval_s, 1), "threads": args.threads, "jobs": args.jobs,
+        "train_s": trained["train_s"], "eval_s": round(eval_s, 1), "threads": args.threads, "jobs": args.jobs,
         "train_cmd": shlex.join(train_cmd), "eval_cmd": shlex.join(eval_cmd),
         "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU",
-        "commit": commit, "load_avg_15min": round(load, 2),
+        "commit": trained["commit"], "load_avg_15min": round(load, 2),
     }
 
 

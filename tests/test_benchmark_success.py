@@ -1,5 +1,7 @@
 """The success harness gives every peer the same observations: Tier V adds each one's image input at one size."""
 
+import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -7,6 +9,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 
+import benchmark_success  # noqa: E402
 from benchmark_success import policy_flags  # noqa: E402
 
 
@@ -19,3 +22,31 @@ def test_tier_v_flags_give_every_peer_the_images_at_one_size():
     assert not any("crop_shape" in f for f in policy_flags("diffusion", 300, Path("clip")))  # Tier S: no images
     with pytest.raises(ValueError, match="multi_task_dit has no Tier V row"):
         policy_flags("multi_task_dit", 300, Path("clip"), "V", 48)
+
+
+def test_a_run_whose_evaluation_failed_is_evaluated_again_without_training_again(tmp_path, monkeypatch):
+    calls = []
+
+    def fake_run_logged(cmd, log, env):
+        calls.append(cmd[0])
+        out = Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
+        if cmd[0] == "lerobot-train":
+            (out / "checkpoints" / "last" / "pretrained_model").mkdir(parents=True)
+            return 12.0
+        if calls.count("lerobot-eval") == 1:
+            raise RuntimeError("exit 1: no OpenGL context")
+        out.mkdir(parents=True)
+        (out / "eval_info.json").write_text(json.dumps({"per_task": [
+            {"task_group": "reach-v3", "task_id": 0, "metrics": {"successes": [True, False]}}]}))
+        return 3.0
+
+    monkeypatch.setattr(benchmark_success, "run_logged", fake_run_logged)
+    args = argparse.Namespace(out=tmp_path, steps=30, tier="S", image_size=64, batch_size=8, eval_episodes=2,
+                              threads=1, jobs=1)
+    with pytest.raises(RuntimeError, match="OpenGL"):
+        benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), [], "act")
+    row = benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), [], "act")
+    assert calls == ["lerobot-train", "lerobot-eval", "lerobot-eval"]
+    assert row["train_s"] == 12.0 and row["eval_s"] == 3.0 and row["mean_success"] == 50.0
+    benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), ["--policy.chunk_size=8"], "act")
+    assert calls[-2:] == ["lerobot-train", "lerobot-eval"]  # other flags: trained anew
