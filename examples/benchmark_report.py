@@ -230,6 +230,11 @@ def before_after_table(before: list[dict], after: list[dict]) -> str:
             out.append("| " + " | ".join([r["setup"], f"`{r.get('commit', '?')}`", f"{r['chunk_p50_ms']:.0f}",
                                           f"{r['per_action_ms']:.1f}",
                                           *(f"{r['inference_breakdown_ms'][k]:.0f}" for k in parts)]) + " |")
+    for b, a in pairs:
+        key = "DDIM denoising"
+        if key in b.get("inference_breakdown_ms", {}) and key in a.get("inference_breakdown_ms", {}):
+            x, y = b["inference_breakdown_ms"][key], a["inference_breakdown_ms"][key]
+            out.append(f"\n- {b['setup']}: DDIM denoising {x:.0f} -> {y:.0f} ms per chunk ({100 * (y - x) / x:+.0f} %).")
     cmds = "; ".join(f"{b['date']}: `{b['command']}`" for b in before[:1])
     return "\n".join(out) + f"\n\nBefore: {cmds}; after: the speed table's run.\n"
 
