@@ -2,7 +2,8 @@
 
 - `make_random_clip`: for LeRobot's `multi_task_dit`, which only accepts CLIP text and vision encoders (the name
   must contain "clip"). `size="base"` is CLIP ViT-B/16's architecture (its default `openai/clip-vit-base-patch16`),
-  `size="small"` the benchmarks' CPU size class (2 layers, width 256). The tokenizer is byte-level with no BPE
+  `size="small"` the benchmarks' CPU size class (2 layers, width 256; with `image_size` its vision tower takes
+  Tier V's small camera images). The tokenizer is byte-level with no BPE
   merges (every character a token): CLIP's BPE vocabulary is not available offline either. `multi_task_dit`
   freezes its CLIP text encoder and trains a projection on top, so it still tells instructions apart, from random
   rather than pretrained text features: say so next to its numbers.
@@ -32,9 +33,10 @@ def _bytes_to_unicode() -> list[str]:
     return [chr(c) for _, c in sorted(zip(bs, cs))]
 
 
-def make_random_clip(path: Path, size: str = "small", seed: int = 0) -> Path:
+def make_random_clip(path: Path, size: str = "small", seed: int = 0, image_size: int | None = None) -> Path:
     """Writes (once) config, random weights and a byte-level CLIP tokenizer to `path`, whose name must contain
-    "clip" for `multi_task_dit` to accept it."""
+    "clip" for `multi_task_dit` to accept it. `image_size`: the vision tower's input side (default CLIP's 224),
+    cut into 7 x 7 patches as ViT-B/32 cuts 224 x 224, so a small camera image needs no upsampling to 224."""
     import torch
     from transformers import CLIPConfig, CLIPModel, CLIPTokenizer
 
@@ -54,6 +56,8 @@ def make_random_clip(path: Path, size: str = "small", seed: int = 0) -> Path:
     arch = {"small": {"hidden_size": 256, "intermediate_size": 1024, "num_hidden_layers": 2, "num_attention_heads": 4},
             "base": {}}[size]
     vision = {**arch, "patch_size": 16} if size == "base" else arch
+    if image_size is not None:
+        vision = {**vision, "image_size": image_size, "patch_size": max(1, image_size // 7)}
     config = CLIPConfig(
         text_config={**arch, "vocab_size": len(vocab), "bos_token_id": 512, "eos_token_id": 513, "pad_token_id": 513},
         vision_config=vision,

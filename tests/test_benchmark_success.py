@@ -20,8 +20,22 @@ def test_tier_v_flags_give_every_peer_the_images_at_one_size():
     assert "--policy.crop_shape=[42,42]" in diffusion and "--policy.pretrained_backbone_weights=null" in diffusion
     assert "--policy.pretrained_backbone_weights=null" in policy_flags("act", 300, Path("clip"), "V", 48)
     assert not any("crop_shape" in f for f in policy_flags("diffusion", 300, Path("clip")))  # Tier S: no images
-    with pytest.raises(ValueError, match="multi_task_dit has no Tier V row"):
-        policy_flags("multi_task_dit", 300, Path("clip"), "V", 48)
+    dit = policy_flags("multi_task_dit", 300, Path("clip"), "V", 48)
+    assert "--policy.image_crop_shape=[42,42]" in dit and not any("pretrained_backbone" in f for f in dit)
+    assert not any("image_crop_shape" in f for f in policy_flags("multi_task_dit", 300, Path("clip")))
+    # Tier S multi_task_dit reads the 39-D observation as its state; on Tier V it gets the 4-D state like the others.
+    assert benchmark_success.full_state("multi_task_dit", "S") and not benchmark_success.full_state("multi_task_dit", "V")
+
+
+def test_tier_v_clip_takes_the_cropped_camera_image_in_7x7_patches(tmp_path):
+    import torch
+    from transformers import CLIPVisionModel
+
+    clip = benchmark_success.clip_model(tmp_path, "V", 48)
+    assert "clip" in clip.name and clip == tmp_path / "random-clip-small-42px"
+    vision = CLIPVisionModel.from_pretrained(clip)
+    out = vision(pixel_values=torch.rand(2, 3, 42, 42)).last_hidden_state
+    assert out.shape == (2, 1 + 7 * 7, 256)  # CLS + 7 x 7 patches, width 256 (the small size class)
 
 
 def test_a_run_whose_evaluation_failed_is_evaluated_again_without_training_again(tmp_path, monkeypatch):
