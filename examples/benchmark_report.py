@@ -239,6 +239,21 @@ def before_after_table(before: list[dict], after: list[dict]) -> str:
     return "\n".join(out) + f"\n\nBefore: {cmds}; after: the speed table's run.\n"
 
 
+def profile_table(rows: list[dict]) -> str:
+    """Top operators by share of self CPU time (benchmark_speed.py --profile), one row per profiled call."""
+    rows = [r for r in rows if "profile_top_operators" in r]
+    if not rows:
+        return ""
+    out = ["| setup | profiled call | top operators (share of self CPU time, calls) |", "|---|---|---|"]
+    for r in rows:
+        for call, ops in r["profile_top_operators"].items():
+            cells = ", ".join(f"`{o['op']}` {100 * o['share']:.0f} % ({o['calls']})" for o in ops[:4])
+            out.append(f"| {r['setup']} | {call} | {cells} |")
+    r0 = rows[0]
+    return ("\n".join(out) + f"\n\nMeasured {r0['date']} at `{r0.get('commit', '?')}` (1-min load average "
+            f"{r0.get('load_avg_1min', '?')}, {r0.get('torch_threads', '?')} torch threads): `{r0['command']}`.\n")
+
+
 def latent_table(path: Path | None) -> str:
     if path is None or not path.exists():
         return "Not measured yet.\n"
@@ -528,12 +543,14 @@ def main() -> None:
     parser.add_argument("--success", type=Path, action="append", default=[])
     parser.add_argument("--speed", type=Path)
     parser.add_argument("--speed_before", type=Path, help="the same speed setups measured at an older commit")
+    parser.add_argument("--profile", type=Path, help="benchmark_speed.py --profile rows (top operators)")
     parser.add_argument("--latents", type=Path)
     args = parser.parse_args()
     RESULTS.mkdir(parents=True, exist_ok=True)
     FIGURES.mkdir(parents=True, exist_ok=True)
     for src, dst in [*((p, RESULTS / f"success_{i}.jsonl") for i, p in enumerate(args.success)),
-                     (args.speed, RESULTS / "speed.jsonl"), (args.speed_before, RESULTS / "speed_before.jsonl")]:
+                     (args.speed, RESULTS / "speed.jsonl"), (args.speed_before, RESULTS / "speed_before.jsonl"),
+                     (args.profile, RESULTS / "profile.jsonl")]:
         if src is not None and src.exists() and src.resolve() != dst.resolve():
             shutil.copy(src, dst)
     all_rows = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
@@ -549,6 +566,13 @@ def main() -> None:
             "once per chunk (`FiLMResidualBlock1d.observation_film`, an exact split of LeRobot's block, tested "
             "against it). The frozen text encoder was already cached per instruction. Same machine, same script:\n\n"
             + before_after_md)
+    profile_md = profile_table(_load(RESULTS / "profile.jsonl"))
+    if profile_md:
+        profile_md = (
+            "### Where the time goes (torch.profiler)\n\nAt batch 1 PyTorch runs the UNet's 1-D convolutions (a few "
+            "latent tokens, up to 2048 input channels) through its native `_slow_conv2d_forward` path rather than "
+            "oneDNN: each call multiplies the whole weight by a handful of columns (the latent tokens), so DDIM "
+            "denoising costs about (UNet weights) x (DDIM steps) whatever the observation:\n\n" + profile_md)
     embodiments = _load(RESULTS / "embodiments.jsonl")
     success_md, summary = success_tables(rows) if rows else ("No success runs yet.\n", {})
     figs = []
@@ -605,6 +629,7 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 
 {speed_table(speed)}
 {before_after_md}
+{profile_md}
 ## Stage-2 objective probe (Tier S MT10 `discrete` seed-1 checkpoint, cached latents, 1 in 10 frames held out)
 
 {probe_table(_load(RESULTS / "stage2_probe.jsonl"))}

@@ -6,6 +6,7 @@ RSS) is its own. Inference goes through the policy's own LeRobot pre/post-proces
 
     python examples/benchmark_speed.py --out outputs/bench/speed.jsonl            # every setup
     python examples/benchmark_speed.py --out outputs/bench/speed.jsonl --only act  # one
+    python examples/benchmark_speed.py --out outputs/bench/profile.jsonl --only discrete --profile  # + operators
 
 Measured per setup: the time of each `select_action` call of a rollout (a call that predicts a new chunk vs one
 that pops a queued action), p50/p90 of the chunk-predicting calls, the mean per executed action (all calls), and
@@ -135,6 +136,32 @@ def discrete_breakdown(policy, pre, calls: int = 3) -> dict:
     return {name: round(statistics.median(v), 1) for name, v in parts.items()}
 
 
+def top_operators(fn, k: int = 6) -> list[dict]:
+    """The `k` aten operators with the most self CPU time in one call of `fn` (torch.profiler), as shares of the
+    call's total: shares, unlike milliseconds, stay comparable when other work shares the machine."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        fn()
+    events = prof.key_averages()
+    total = sum(e.self_cpu_time_total for e in events)
+    top = sorted(events, key=lambda e: e.self_cpu_time_total, reverse=True)[:k]
+    return [{"op": e.key, "share": round(e.self_cpu_time_total / total, 3), "calls": e.count} for e in top]
+
+
+def discrete_profile(policy, pre) -> dict:
+    """Operator profiles of one inference chunk and of its DDIM denoising alone (training steps: measure_training)."""
+    g = torch.Generator().manual_seed(3)
+    batch = pre(observation(g))
+    policy.eval()
+    with torch.inference_mode():
+        policy.reset()
+        chunk = top_operators(lambda: policy.select_action(batch))
+        _, cond = policy._encode_observation(batch, policy._text_embedding(batch))
+        ddim = top_operators(lambda: policy.latent_diffusion.sample(cond))
+    return {"inference chunk": chunk, "DDIM denoising": ddim}
+
+
 def training_batch(cfg, pre, batch_size: int, generator: torch.Generator) -> dict:
     horizon = getattr(cfg, "chunk_size", None) or getattr(cfg, "horizon")
     n_obs = getattr(cfg, "n_obs_steps", 1)
@@ -147,7 +174,7 @@ def training_batch(cfg, pre, batch_size: int, generator: torch.Generator) -> dic
     return pre(batch)
 
 
-def measure_training(cfg, policy, pre, batch_size: int, steps: int) -> dict:
+def measure_training(cfg, policy, pre, batch_size: int, steps: int, profile_into: dict | None = None) -> dict:
     from lerobot.optim.optimizers import AdamWConfig
 
     g = torch.Generator().manual_seed(1)
@@ -176,6 +203,8 @@ def measure_training(cfg, policy, pre, batch_size: int, steps: int) -> dict:
         times = [step_s() for _ in range(steps + 1)][1:]
         key = "train" if stage is None else f"train_stage{stage}"
         out[f"{key}_samples_per_s"] = batch_size / statistics.median(times)
+        if profile_into is not None:
+            profile_into["training step" + ("" if stage is None else f", stage {stage}")] = top_operators(step_s)
     return out
 
 
@@ -187,7 +216,11 @@ def run_one(name: str, models: Path, args) -> dict:
     row.update(measure_inference(cfg, policy, pre, post, args.budget_s, args.min_chunks, args.max_chunks))
     if policy_type == "discrete":
         row["inference_breakdown_ms"] = discrete_breakdown(policy, pre)
-    row.update(measure_training(cfg, policy, pre, args.train_batch_size, args.train_steps))
+    profile = discrete_profile(policy, pre) if args.profile and policy_type == "discrete" else None
+    row.update(measure_training(cfg, policy, pre, args.train_batch_size, args.train_steps, profile))
+    if profile is not None:
+        row["profile_top_operators"] = profile
+        row["load_avg_1min"] = round(os.getloadavg()[0], 2)
     row["train_batch_size"] = args.train_batch_size
     row["peak_rss_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     row["torch_threads"] = torch.get_num_threads()
@@ -219,6 +252,9 @@ def main() -> None:
     parser.add_argument("--max_chunks", type=int, default=100)
     parser.add_argument("--train_batch_size", type=int, default=8)
     parser.add_argument("--train_steps", type=int, default=3)
+    parser.add_argument("--profile", action="store_true",
+                        help="also record the top operators (torch.profiler) of Discrete Policy's inference chunk, "
+                             "DDIM denoising and training steps")
     parser.add_argument("--child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
@@ -230,7 +266,8 @@ def main() -> None:
         names = [n for n in names if n in wanted or n.split(" ")[0] in wanted]
     for name in names:
         cmd = [sys.executable, __file__, "--child", name] + [
-            f"--{k}={v}" for k, v in vars(args).items() if k not in ("child", "only") and v is not None]
+            f"--{k}={v}" for k, v in vars(args).items() if k not in ("child", "only", "profile") and v is not None
+        ] + (["--profile"] if args.profile else [])
         proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "HF_HUB_OFFLINE": "1"})
         lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
         if proc.returncode != 0 or not lines:

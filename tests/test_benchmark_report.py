@@ -9,6 +9,7 @@ from benchmark_report import (  # noqa: E402
     ablation_table,
     embodiment_table,
     missing,
+    profile_table,
     scaling_table,
     speed_table,
     success_tables,
@@ -149,3 +150,16 @@ def test_before_after_pairs_setups_by_name_and_shows_both_commits():
     assert "| discrete (paper size) | `bbb` | 200 | 20.0 | 90 | 100 |" in md
     assert "act (default)" not in md and "PYTHONPATH=/tmp/old" in md
     assert before_after_table(before, []) == ""
+
+
+def test_profile_table_lists_the_top_operators_of_each_profiled_call():
+    row = {"setup": "discrete (paper size)", "date": "2026-12-15 07:00 UTC", "commit": "abc1234", "load_avg_1min": 1.5,
+           "command": "python examples/benchmark_speed.py --profile", "profile_top_operators": {
+               "DDIM denoising": [{"op": "aten::_slow_conv2d_forward", "share": 0.65, "calls": 330},
+                                  {"op": "aten::mm", "share": 0.065, "calls": 120}],
+               "training step, stage 1": [{"op": "aten::convolution_backward", "share": 0.32, "calls": 22}]}}
+    md = profile_table([row, {"setup": "act (default)"}])
+    assert "| discrete (paper size) | DDIM denoising | `aten::_slow_conv2d_forward` 65 % (330), `aten::mm` 6 % (120) |" in md
+    assert "| discrete (paper size) | training step, stage 1 | `aten::convolution_backward` 32 % (22) |" in md
+    assert "act (default)" not in md and "`abc1234`" in md
+    assert profile_table([{"setup": "act (default)"}]) == ""
