@@ -200,19 +200,28 @@ def speed_table(rows: list[dict]) -> str:
         ratio = ours["per_action_ms"] / act["per_action_ms"]
         lines.append(f"- Per executed action it takes **{ratio:.1f}x** ACT's time (target: within 3x: "
                      f"{'met' if ratio <= 3 else 'missed'}).")
-    if ours and ddpm:
-        ratio = ours["train_stage2_samples_per_s"] / ddpm["train_samples_per_s"]
-        ratio1 = ours["train_stage1_samples_per_s"] / ddpm["train_samples_per_s"]
-        lines.append(f"- Training samples/s vs default Diffusion Policy: stage 1 {ratio1:.2f}x, stage 2 {ratio:.2f}x "
-                     "(both have a vision backbone per camera, of different classes: EfficientNet-B3 vs ResNet18).")
+    same_backbone = by.get("discrete (paper size, ResNet18)")
+    for mine, what in [(ours, "EfficientNet-B3 vs its ResNet18"), (same_backbone, "the same ResNet18 for both")]:
+        if mine and ddpm:
+            ratio1 = mine["train_stage1_samples_per_s"] / ddpm["train_samples_per_s"]
+            ratio2 = mine["train_stage2_samples_per_s"] / ddpm["train_samples_per_s"]
+            met = "met" if min(ratio1, ratio2) >= 1 else "missed"
+            lines.append(f"- Training samples/s of `{mine['setup']}` vs default Diffusion Policy ({what}, a backbone "
+                         f"per camera): stage 1 {ratio1:.2f}x, stage 2 {ratio2:.2f}x (target at equal backbone: "
+                         f"at least 1x{': ' + met if mine is same_backbone else ''}).")
     for r in rows:
         if "inference_breakdown_ms" in r:
             parts = ", ".join(f"{k} {v:.0f} ms" for k, v in r["inference_breakdown_ms"].items())
             lines.append(f"- {r['setup']}, one chunk: {parts}.")
-    r0 = rows[0]
-    lines.append(f"\nMeasured {r0['date']} on {r0['machine']}, {r0['torch_threads']} torch threads, training batch "
-                 f"{r0['train_batch_size']}: `{r0['command']}`.\n")
-    return "\n".join(lines)
+    runs: dict[str, list[dict]] = {}
+    for r in rows:  # rows appended by separate runs of the script each name their own run
+        runs.setdefault(r["command"], []).append(r)
+    for command, group in runs.items():
+        r0 = group[0]
+        which = "" if len(runs) == 1 else " (" + ", ".join(f"`{r['setup']}`" for r in group) + ")"
+        lines.append(f"\nMeasured{which} {r0['date']} on {r0['machine']}, {r0['torch_threads']} torch threads, "
+                     f"training batch {r0['train_batch_size']}: `{command}`.")
+    return "\n".join(lines) + "\n"
 
 
 def before_after_table(before: list[dict], after: list[dict]) -> str:
@@ -622,7 +631,8 @@ the harness command named next to it); do not edit by hand.
 
 Setups: `discrete (paper size)` = the defaults (EfficientNet-B3, a random-weight DistilBERT-base with BERT's uncased
 tokenizer, hidden 512, encoder 4 / decoder 7 layers, codebook 1024 x 128, 8 latent tokens, chunk 32 of which 16 are
-executed, DDIM-10, UNet [256,512,1024]); `discrete (CPU flag set)` = examples/cpu_policy_flags.sh with the offline
+executed, DDIM-10, UNet [256,512,1024]); `discrete (paper size, ResNet18)` = the same with Diffusion Policy's
+ResNet18 backbones (training throughput at equal backbone); `discrete (CPU flag set)` = examples/cpu_policy_flags.sh with the offline
 MiniLM; LeRobot's policies at their 0.6.1 defaults (ResNet18 backbones for `diffusion` and `act`, CLIP ViT-B/16's
 architecture for `multi_task_dit`), random weights. Per executed action = all `select_action` calls of the rollout
 (chunk-predicting and queue-popping) divided by their number.
