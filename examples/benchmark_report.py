@@ -31,6 +31,11 @@ PEER_NOTES = {
     "act": "no language input",
     "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
 }
+# Tier V gives every policy the same two cameras and 4-D state; where that changes what a peer is given, say so.
+TIER_V_NOTES = {
+    "multi_task_dit": "random-weight small CLIP for text and images (the 7/8 crop in 7 x 7 patches; its vision tower "
+                      "at LeRobot's default 0.1 x LR); the 4-D state",
+}
 README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
 ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 
@@ -89,7 +94,8 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
             means = [r["mean_success"] for r in runs]
             spread = f"{statistics.stdev(means):.1f}" if len(means) > 1 else "n/a (1 seed)"
             summary[(tier, tasks)][policy] = (statistics.mean(means), spread, len(runs))
-            note = PEER_NOTES.get(policy, PEER_NOTES.get(policy.split(":")[0], ""))
+            notes = {**PEER_NOTES, **(TIER_V_NOTES if tier == "V" else {})}
+            note = notes.get(policy, notes.get(policy.split(":")[0], ""))
             if runs[0].get("codes_in_use") is not None:
                 note += (f"; seed {runs[0]['seed']}: codes in use {runs[0]['codes_in_use']}/{runs[0]['codebook_size']}, perplexity "
                          f"{runs[0]['perplexity']}, stage-1 L1 {runs[0]['stage1_l1']}")

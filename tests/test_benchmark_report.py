@@ -173,3 +173,12 @@ def test_profile_table_lists_the_top_operators_of_each_profiled_call():
     assert "| discrete (paper size) | training step, stage 1 | `aten::convolution_backward` 32 % (22) |" in md
     assert "act (default)" not in md and "`abc1234`" in md
     assert profile_table([{"setup": "act (default)"}]) == ""
+
+
+def test_a_peer_note_says_what_the_peer_was_given_on_its_tier():
+    tier_s = _row("multi_task_dit", 1, 50.0, 0.0)
+    tier_v = {**_row("multi_task_dit", 1, 20.0, 0.0), "tier": "V"}
+    md, _ = success_tables([tier_s, tier_v])
+    s_table, v_table = md.split("### Tier V")
+    assert "full 39-D state as observation.state" in s_table and "small CLIP" not in s_table
+    assert "small CLIP for text and images" in v_table and "39-D" not in v_table
