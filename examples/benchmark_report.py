@@ -206,7 +206,7 @@ def speed_table(rows: list[dict]) -> str:
         ratio = ours["per_action_ms"] / act["per_action_ms"]
         lines.append(f"- Per executed action it takes **{ratio:.1f}x** ACT's time (target: within 3x: "
                      f"{'met' if ratio <= 3 else 'missed'}).")
-    same_backbone = by.get("discrete (paper size, ResNet18)")
+    same_backbone = by.get("discrete (paper size + ResNet18)")
     for mine, what in [(ours, "EfficientNet-B3 vs its ResNet18"), (same_backbone, "the same ResNet18 for both")]:
         if mine and ddpm:
             ratio1 = mine["train_stage1_samples_per_s"] / ddpm["train_samples_per_s"]
@@ -637,7 +637,7 @@ the harness command named next to it); do not edit by hand.
 
 Setups: `discrete (paper size)` = the defaults (EfficientNet-B3, a random-weight DistilBERT-base with BERT's uncased
 tokenizer, hidden 512, encoder 4 / decoder 7 layers, codebook 1024 x 128, 8 latent tokens, chunk 32 of which 16 are
-executed, DDIM-10, UNet [256,512,1024]); `discrete (paper size, ResNet18)` = the same with Diffusion Policy's
+executed, DDIM-10, UNet [256,512,1024]); `discrete (paper size + ResNet18)` = the same with Diffusion Policy's
 ResNet18 backbones (training throughput at equal backbone); `discrete (CPU flag set)` = examples/cpu_policy_flags.sh with the offline
 MiniLM; LeRobot's policies at their 0.6.1 defaults (ResNet18 backbones for `diffusion` and `act`, CLIP ViT-B/16's
 architecture for `multi_task_dit`), random weights. Per executed action = all `select_action` calls of the rollout

@@ -54,14 +54,14 @@ def test_speed_ratios_are_computed_from_the_rows():
     assert "stage 1 2.00x, stage 2 4.00x" in md
     assert "same ResNet18" not in md  # no equal-backbone row measured: no equal-backbone verdict
 
-    rows.append({**common, "setup": "discrete (paper size, ResNet18)", "n_action_steps": 16, "chunk_p50_ms": 100.0,
+    rows.append({**common, "setup": "discrete (paper size + ResNet18)", "n_action_steps": 16, "chunk_p50_ms": 100.0,
                  "per_action_ms": 7.0, "train_stage1_samples_per_s": 1.0, "train_stage2_samples_per_s": 6.0,
-                 "date": "later", "command": "python examples/benchmark_speed.py --only 'discrete (paper size, ResNet18)'"})
+                 "date": "later", "command": "python examples/benchmark_speed.py --only 'discrete (paper size + ResNet18)'"})
     md = speed_table(rows)
     assert "(the same ResNet18 for both, a backbone per camera): stage 1 0.50x, stage 2 3.00x (target at equal " \
            "backbone: at least 1x: missed)" in md
     # Each run of the script is named with its own date and command.
-    assert "Measured (`discrete (paper size, ResNet18)`) later on m" in md and "Measured (`discrete (paper size)`, " in md
+    assert "Measured (`discrete (paper size + ResNet18)`) later on m" in md and "Measured (`discrete (paper size)`, " in md
 
 
 def test_embodiment_table_shows_expert_and_policies_per_task():
