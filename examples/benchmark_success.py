@@ -120,13 +120,13 @@ def clip_model(out: Path, tier: str, image_size: int) -> Path:
     return make_random_clip(out / f"random-clip-small-{crop}px", image_size=crop)
 
 
-def full_state(policy: str, tier: str = "S") -> bool:
+def full_state(policy: str, tier: str) -> bool:
     """Tier S multi_task_dit reads only observation.state, so it gets the 39-D MetaWorld observation there; on Tier V
     every policy gets the same 4-D state and the cameras."""
     return policy == "multi_task_dit" and tier == "S"
 
 
-def dataset_root(out: Path, tasks: str, policy: str, tier: str = "S") -> Path:
+def dataset_root(out: Path, tasks: str, policy: str, tier: str) -> Path:
     return out / "data" / (tasks.replace(",", "+") + ("_fullstate" if full_state(policy, tier) else ""))
 
 
@@ -179,6 +179,7 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
     train_dir, eval_dir = run_dir / "train", run_dir / "eval"
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": str(args.threads),
            "MKL_NUM_THREADS": str(args.threads)}
+    full = full_state(policy, args.tier)
     train_cmd = [
         "lerobot-train", *policy_flags(policy, args.steps, clip_dir, args.tier, args.image_size), *extra,
         "--dataset.repo_id=local/metaworld", f"--dataset.root={dataset_root(args.out, tasks, policy, args.tier)}",
@@ -189,10 +190,10 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
     eval_cmd = [
         "lerobot-eval", f"--policy.path={train_dir}/checkpoints/last/pretrained_model",
         "--env.type=metaworld_cameras", f"--env.task={tasks}",
-        *(["--env.cameras=[]", f"--env.environment_state={str(not full_state(policy)).lower()}"] if args.tier == "S"
+        *(["--env.cameras=[]", f"--env.environment_state={str(not full).lower()}"] if args.tier == "S"
           else [f"--env.cameras=[{','.join(TIER_V_CAMERAS)}]", f"--env.image_size={args.image_size}",
                 "--env.environment_state=false"]),
-        f"--env.full_state={str(full_state(policy, args.tier)).lower()}", f"--env.episode_length={EPISODE_LENGTH}",
+        f"--env.full_state={str(full).lower()}", f"--env.episode_length={EPISODE_LENGTH}",
         f"--eval.n_episodes={args.eval_episodes}", f"--eval.batch_size={args.eval_episodes}",
         "--eval.use_async_envs=false", f"--seed={EVAL_SEED}", f"--output_dir={eval_dir}",
     ]
