@@ -7,6 +7,10 @@ taken from the first stage-2 batch, because raw codebook vectors are not at the 
 Each block's FiLM layer reads `[step embedding, observation]`; the observation part is the larger one (2048 of
 2176 inputs at the paper size with two cameras, 42 % of the UNet's weights) and does not change across DDIM steps,
 so `sample` computes it once per chunk (`observation_film`) instead of once per step.
+
+The UNet's 1-D convolutions run as one matrix multiply over the unfolded token windows (`GemmConv1d`) on CPU: the
+token axis is only 1-16 long, and at batch 1 PyTorch's CPU dispatch sends such inputs to its native im2col path
+(`_slow_conv2d_forward`, 70 % of DDIM time at the paper size), about 2.5x slower than the single GEMM.
 """
 
 from __future__ import annotations
@@ -23,6 +27,42 @@ from torch import Tensor, nn
 
 from .configuration_discrete import DiscreteConfig
 from .distributed import all_reduce_sum_
+
+
+class GemmConv1d(nn.Conv1d):
+    """`nn.Conv1d` (zero padding, no dilation, one group) computed on CPU as unfold + one `F.linear`.
+
+    Same parameters, state-dict keys and output (to float rounding) as the convolution it replaces. Other devices
+    keep the stock convolution (their kernels were not measured to be slow here).
+    """
+
+    def forward(self, x: Tensor) -> Tensor:
+        """x: (B, in_channels, T) -> (B, out_channels, T_out)."""
+        if x.device.type != "cpu":
+            return super().forward(x)
+        (k,), (stride,), (pad,) = self.kernel_size, self.stride, self.padding
+        windows = F.pad(x, (pad, pad)).unfold(2, k, stride)  # (B, C_in, T_out, k)
+        b, c_in, t_out, _ = windows.shape
+        windows = windows.permute(0, 2, 1, 3).reshape(b, t_out, c_in * k)
+        return F.linear(windows, self.weight.reshape(self.out_channels, -1), self.bias).transpose(1, 2)
+
+
+def use_gemm_convs_(module: nn.Module) -> nn.Module:
+    """Turns every plain `nn.Conv1d` inside `module` into a `GemmConv1d` in place; returns module.
+
+    The class is swapped on the existing objects, so parameters are neither copied nor re-initialized (no random
+    numbers are drawn: seeds give the same weights as with `nn.Conv1d`).
+    """
+    for conv in module.modules():
+        if type(conv) is not nn.Conv1d:
+            continue
+        if conv.padding_mode != "zeros" or conv.dilation != (1,) or conv.groups != 1 or isinstance(conv.padding, str):
+            raise ValueError(
+                f"GemmConv1d supports zero padding, dilation 1, groups 1 and integer padding; got padding_mode="
+                f"{conv.padding_mode!r}, dilation={conv.dilation}, groups={conv.groups}, padding={conv.padding!r}"
+            )
+        conv.__class__ = GemmConv1d
+    return module
 
 
 class FiLMResidualBlock1d(DiffusionConditionalResidualBlock1d):
@@ -119,6 +159,7 @@ class LatentUnet1d(nn.Module):
             DiffusionConv1dBlock(down_dims[0], down_dims[0], kernel_size, n_groups=n_groups),
             nn.Conv1d(down_dims[0], latent_dim, 1),
         )
+        use_gemm_convs_(self)
 
     def blocks(self) -> list[FiLMResidualBlock1d]:
         """The FiLM blocks in the order `forward` runs them."""

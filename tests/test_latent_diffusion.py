@@ -1,7 +1,9 @@
 import pytest
 import torch
 
-from lerobot_discrete_policy.latent_diffusion import LatentDiffusion, LatentUnet1d
+from torch import nn
+
+from lerobot_discrete_policy.latent_diffusion import GemmConv1d, LatentDiffusion, LatentUnet1d, use_gemm_convs_
 
 from conftest import make_tiny_config
 
@@ -38,7 +40,6 @@ def test_latent_standardization_is_fitted_once_from_targets(text_encoder_path):
     assert torch.equal(ld.latent_mean, mean_before)
 
 
-
 @pytest.mark.parametrize("scale", [True, False])
 def test_split_film_equals_lerobots_block_on_the_concatenated_condition(scale):
     """The observation FiLM term computed once per chunk gives what LeRobot's block computes from [step; obs]."""
@@ -55,3 +56,50 @@ def test_split_film_equals_lerobots_block_on_the_concatenated_condition(scale):
         torch.testing.assert_close(block(x, step, block.observation_film(cond)), reference)
     z, t = torch.randn(3, 8, 8), torch.tensor([0, 5, 9])
     torch.testing.assert_close(unet(z, t, film=unet.observation_film(cond)), unet(z, t, cond))
+
+
+@pytest.mark.parametrize(("kernel", "stride", "padding", "batch", "length"),
+                         [(5, 1, 2, 1, 8), (3, 2, 1, 4, 8), (1, 1, 0, 2, 1), (5, 1, 2, 3, 2)])
+def test_gemm_conv_equals_the_convolution_it_replaces_forward_and_backward(kernel, stride, padding, batch, length):
+    conv = nn.Conv1d(6, 10, kernel, stride, padding)
+    reference = nn.Conv1d(6, 10, kernel, stride, padding)
+    reference.load_state_dict(conv.state_dict())
+    use_gemm_convs_(nn.Sequential(conv))
+    assert type(conv) is GemmConv1d and list(conv.state_dict()) == ["weight", "bias"]
+    x = torch.randn(batch, 6, length, requires_grad=True)
+    x_ref = x.detach().clone().requires_grad_(True)
+    y, y_ref = conv(x), reference(x_ref)
+    torch.testing.assert_close(y, y_ref)
+    y.square().sum().backward()
+    y_ref.square().sum().backward()
+    torch.testing.assert_close(x.grad, x_ref.grad)
+    torch.testing.assert_close(conv.weight.grad, reference.weight.grad)
+    torch.testing.assert_close(conv.bias.grad, reference.bias.grad)
+
+
+def test_unet_runs_every_conv1d_as_gemm_with_the_weights_and_random_stream_of_stock_convs(monkeypatch):
+    """Seeded runs give the same weights as before GemmConv1d: the swap draws no random numbers."""
+    from lerobot_discrete_policy import latent_diffusion
+
+    kwargs = dict(latent_dim=8, n_latent=8, global_cond_dim=10, down_dims=[16, 32, 64], kernel_size=5, n_groups=8,
+                  step_embed_dim=16, use_film_scale_modulation=True)
+    torch.manual_seed(0)
+    unet = LatentUnet1d(**kwargs)
+    rng_after = torch.get_rng_state()
+    assert not [m for m in unet.modules() if type(m) is nn.Conv1d]
+    assert len([m for m in unet.modules() if isinstance(m, GemmConv1d)]) > 10
+
+    monkeypatch.setattr(latent_diffusion, "use_gemm_convs_", lambda module: module)
+    torch.manual_seed(0)
+    stock = LatentUnet1d(**kwargs)
+    assert torch.equal(torch.get_rng_state(), rng_after)
+    assert not [m for m in stock.modules() if isinstance(m, GemmConv1d)]
+    for (name, p), (_, q) in zip(unet.state_dict().items(), stock.state_dict().items(), strict=True):
+        assert torch.equal(p, q), name
+    z, t, cond = torch.randn(1, 8, 8), torch.tensor([7]), torch.randn(1, 10)
+    torch.testing.assert_close(unet(z, t, cond), stock(z, t, cond))
+
+
+def test_gemm_conv_refuses_what_it_cannot_compute():
+    with pytest.raises(ValueError, match="groups=2"):
+        use_gemm_convs_(nn.Sequential(nn.Conv1d(4, 4, 3, groups=2)))
