@@ -231,42 +231,58 @@ def speed_table(rows: list[dict]) -> str:
 
 
 def before_after_table(before: list[dict], after: list[dict]) -> str:
-    """Setups measured at an older commit (`--speed_before`) beside the same setups in the speed table."""
+    """Each setup of the speed table beside its measurements at older commits (`--speed_before`), oldest first."""
     now = {r["setup"]: r for r in after}
-    pairs = [(b, now[b["setup"]]) for b in before if b["setup"] in now]
-    if not pairs:
+    chains = {}
+    for b in sorted(before, key=lambda r: r["date"]):
+        if b["setup"] in now:
+            chains.setdefault(b["setup"], []).append(b)
+    chains = {setup: [*rows, now[setup]] for setup, rows in chains.items()}
+    if not chains:
         return ""
-    parts = sorted({k for b, a in pairs for k in b.get("inference_breakdown_ms", {}) if k in a.get("inference_breakdown_ms", {})},
-                   key=list(pairs[0][0].get("inference_breakdown_ms", {})).index)
-    header = ["setup", "commit", "chunk p50 ms", "per executed action ms", *(f"{k} ms" for k in parts)]
+    first = next(iter(chains.values()))[0]
+    parts = sorted({k for rows in chains.values() for r in rows for k in r.get("inference_breakdown_ms", {})
+                    if all(k in x.get("inference_breakdown_ms", {}) for x in rows)},
+                   key=list(first.get("inference_breakdown_ms", {})).index)
+    header = ["setup", "commit", "measured", "chunk p50 ms", "per executed action ms", *(f"{k} ms" for k in parts)]
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for b, a in pairs:
-        for r in (b, a):
-            out.append("| " + " | ".join([r["setup"], f"`{r.get('commit', '?')}`", f"{r['chunk_p50_ms']:.0f}",
+    for rows in chains.values():
+        for r in rows:
+            out.append("| " + " | ".join([r["setup"], f"`{r.get('commit', '?')}`", r["date"], f"{r['chunk_p50_ms']:.0f}",
                                           f"{r['per_action_ms']:.1f}",
                                           *(f"{r['inference_breakdown_ms'][k]:.0f}" for k in parts)]) + " |")
-    for b, a in pairs:
-        key = "DDIM denoising"
-        if key in b.get("inference_breakdown_ms", {}) and key in a.get("inference_breakdown_ms", {}):
-            x, y = b["inference_breakdown_ms"][key], a["inference_breakdown_ms"][key]
-            out.append(f"\n- {b['setup']}: DDIM denoising {x:.0f} -> {y:.0f} ms per chunk ({100 * (y - x) / x:+.0f} %).")
-    cmds = "; ".join(f"{b['date']}: `{b['command']}`" for b in before[:1])
+    out.append("")
+    key = "DDIM denoising"
+    for setup, rows in chains.items():
+        for b, a in zip(rows, rows[1:]):
+            if key in b.get("inference_breakdown_ms", {}) and key in a.get("inference_breakdown_ms", {}):
+                x, y = b["inference_breakdown_ms"][key], a["inference_breakdown_ms"][key]
+                out.append(f"- {setup}, `{b.get('commit', '?')}` -> `{a.get('commit', '?')}` ({b['date']} -> "
+                           f"{a['date']}): DDIM denoising {x:.0f} -> {y:.0f} ms per chunk ({100 * (y - x) / x:+.0f} %), "
+                           f"chunk {b['chunk_p50_ms']:.0f} -> {a['chunk_p50_ms']:.0f} ms.")
+    commands = {}
+    for b in sorted(before, key=lambda r: r["date"]):
+        commands.setdefault(b["command"], b["date"])
+    cmds = "; ".join(f"{date}: `{command}`" for command, date in commands.items())
     return "\n".join(out) + f"\n\nBefore: {cmds}; after: the speed table's run.\n"
 
 
 def profile_table(rows: list[dict]) -> str:
-    """Top operators by share of self CPU time (benchmark_speed.py --profile), one row per profiled call."""
+    """Top operators by share of self CPU time (benchmark_speed.py --profile), one row per profiled call and commit."""
     rows = [r for r in rows if "profile_top_operators" in r]
     if not rows:
         return ""
-    out = ["| setup | profiled call | top operators (share of self CPU time, calls) |", "|---|---|---|"]
-    for r in rows:
+    out = ["| setup | commit | profiled call | top operators (share of self CPU time, calls) |", "|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["setup"], r["date"])):
         for call, ops in r["profile_top_operators"].items():
             cells = ", ".join(f"`{o['op']}` {100 * o['share']:.0f} % ({o['calls']})" for o in ops[:4])
-            out.append(f"| {r['setup']} | {call} | {cells} |")
-    r0 = rows[0]
-    return ("\n".join(out) + f"\n\nMeasured {r0['date']} at `{r0.get('commit', '?')}` (1-min load average "
-            f"{r0.get('load_avg_1min', '?')}, {r0.get('torch_threads', '?')} torch threads): `{r0['command']}`.\n")
+            out.append(f"| {r['setup']} | `{r.get('commit', '?')}` | {call} | {cells} |")
+    runs = {}
+    for r in rows:
+        runs.setdefault((r.get("commit", "?"), r["command"]), r)
+    footer = [f"Measured {r['date']} at `{commit}` (1-min load average {r.get('load_avg_1min', '?')}, "
+              f"{r.get('torch_threads', '?')} torch threads): `{command}`." for (commit, command), r in runs.items()]
+    return "\n".join(out) + "\n\n" + "\n".join(footer) + "\n"
 
 
 def latent_table(path: Path | None) -> str:
@@ -575,18 +591,23 @@ def main() -> None:
     before_after_md = before_after_table(speed_before, speed)
     if before_after_md:
         before_after_md = (
-            "### Our own bottlenecks, before -> after\n\nThe breakdown above puts two thirds of a paper-size chunk in "
-            "DDIM denoising. Each UNet block's FiLM layer reads [step embedding, observation] and the observation "
-            "part (42 % of the UNet's weights at the paper size) is the same at every DDIM step; it is now computed "
-            "once per chunk (`FiLMResidualBlock1d.observation_film`, an exact split of LeRobot's block, tested "
-            "against it). The frozen text encoder was already cached per instruction. Same machine, same script:\n\n"
+            "### Our own bottlenecks, before -> after\n\nThe breakdown above puts most of a paper-size chunk in DDIM "
+            "denoising. Two changes, each exact (tested against the computation it replaces): (1) each UNet block's "
+            "FiLM layer reads [step embedding, observation] and the observation part (42 % of the UNet's weights at "
+            "the paper size) is the same at every DDIM step; it is computed once per chunk "
+            "(`FiLMResidualBlock1d.observation_film`, from `21282b1`). (2) The UNet's 1-D convolutions run as unfold + "
+            "one matrix multiply on CPU (`GemmConv1d`): at batch 1 PyTorch sent these short-token inputs to its "
+            "native `_slow_conv2d_forward` (the profile below, rows before `GemmConv1d`). The frozen text encoder "
+            "was already cached per instruction. Rows of different dates ran on different sessions of this machine "
+            "class: compare consecutive rows of the same date.\n\n"
             + before_after_md)
     profile_md = profile_table(_load(RESULTS / "profile.jsonl"))
     if profile_md:
         profile_md = (
-            "### Where the time goes (torch.profiler)\n\nAt batch 1 PyTorch runs the UNet's 1-D convolutions (a few "
-            "latent tokens, up to 2048 input channels) through its native `_slow_conv2d_forward` path rather than "
-            "oneDNN: each call multiplies the whole weight by a handful of columns (the latent tokens), so DDIM "
+            "### Where the time goes (torch.profiler)\n\nAt batch 1 PyTorch's CPU dispatch runs `nn.Conv1d` on "
+            "the UNet's inputs (a few latent tokens, up to 2048 input channels) through its native "
+            "`_slow_conv2d_forward` rather than oneDNN; the rows at the older commit show it. With `GemmConv1d` the "
+            "same layers are single GEMMs (`aten::addmm`) that read each weight once per DDIM step, so DDIM "
             "denoising costs about (UNet weights) x (DDIM steps) whatever the observation:\n\n" + profile_md)
     embodiments = _load(RESULTS / "embodiments.jsonl")
     success_md, summary = success_tables(rows) if rows else ("No success runs yet.\n", {})

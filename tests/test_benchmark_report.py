@@ -146,19 +146,25 @@ def test_scaling_table_ignores_a_larger_set_that_nests_nothing():
 
 
 
-def test_before_after_pairs_setups_by_name_and_shows_both_commits():
+def test_before_after_chains_each_setups_older_commits_oldest_first():
     from benchmark_report import before_after_table
 
-    row = {"setup": "discrete (paper size)", "chunk_p50_ms": 300.0, "per_action_ms": 20.0, "date": "d",
+    row = {"setup": "discrete (paper size)", "chunk_p50_ms": 300.0, "per_action_ms": 20.0, "date": "2026-12-15 05:45",
            "command": "PYTHONPATH=/tmp/old python examples/benchmark_speed.py --only discrete",
            "inference_breakdown_ms": {"observation encoder": 90.0, "DDIM denoising": 200.0}}
-    before = [{**row, "commit": "aaa"}, {**row, "setup": "act (default)", "commit": "aaa"}]
-    after = [{**row, "commit": "bbb", "chunk_p50_ms": 200.0, "inference_breakdown_ms": {"observation encoder": 90.0,
-                                                                                          "DDIM denoising": 100.0}}]
+    middle = {**row, "commit": "bbb", "date": "2026-12-16 11:00", "chunk_p50_ms": 250.0, "command": "PYTHONPATH=/tmp/b x",
+              "inference_breakdown_ms": {"observation encoder": 90.0, "DDIM denoising": 150.0}}
+    before = [middle, {**row, "commit": "aaa"}, {**row, "setup": "act (default)", "commit": "aaa"}]
+    after = [{**row, "commit": "ccc", "date": "2026-12-16 11:10", "chunk_p50_ms": 200.0,
+              "inference_breakdown_ms": {"observation encoder": 90.0, "DDIM denoising": 100.0}}]
     md = before_after_table(before, after)
-    assert "| discrete (paper size) | `aaa` | 300 | 20.0 | 90 | 200 |" in md
-    assert "| discrete (paper size) | `bbb` | 200 | 20.0 | 90 | 100 |" in md
-    assert "act (default)" not in md and "PYTHONPATH=/tmp/old" in md
+    lines = md.splitlines()
+    first = lines.index("| discrete (paper size) | `aaa` | 2026-12-15 05:45 | 300 | 20.0 | 90 | 200 |")
+    assert lines[first + 1] == "| discrete (paper size) | `bbb` | 2026-12-16 11:00 | 250 | 20.0 | 90 | 150 |"
+    assert lines[first + 2] == "| discrete (paper size) | `ccc` | 2026-12-16 11:10 | 200 | 20.0 | 90 | 100 |"
+    assert "`aaa` -> `bbb` (2026-12-15 05:45 -> 2026-12-16 11:00): DDIM denoising 200 -> 150 ms per chunk (-25 %)" in md
+    assert "`bbb` -> `ccc`" in md and "-33 %" in md
+    assert "act (default)" not in md and "PYTHONPATH=/tmp/old" in md and "PYTHONPATH=/tmp/b x" in md
     assert before_after_table(before, []) == ""
 
 
@@ -169,9 +175,17 @@ def test_profile_table_lists_the_top_operators_of_each_profiled_call():
                                   {"op": "aten::mm", "share": 0.065, "calls": 120}],
                "training step, stage 1": [{"op": "aten::convolution_backward", "share": 0.32, "calls": 22}]}}
     md = profile_table([row, {"setup": "act (default)"}])
-    assert "| discrete (paper size) | DDIM denoising | `aten::_slow_conv2d_forward` 65 % (330), `aten::mm` 6 % (120) |" in md
-    assert "| discrete (paper size) | training step, stage 1 | `aten::convolution_backward` 32 % (22) |" in md
-    assert "act (default)" not in md and "`abc1234`" in md
+    assert ("| discrete (paper size) | `abc1234` | DDIM denoising | `aten::_slow_conv2d_forward` 65 % (330), "
+            "`aten::mm` 6 % (120) |") in md
+    assert "| discrete (paper size) | `abc1234` | training step, stage 1 | `aten::convolution_backward` 32 % (22) |" in md
+    assert "act (default)" not in md and "at `abc1234` (1-min load average 1.5" in md
+    later = {**row, "date": "2026-12-16 11:00 UTC", "commit": "def5678", "command": "python x --profile",
+             "profile_top_operators": {"DDIM denoising": [{"op": "aten::addmm", "share": 0.7, "calls": 160}]}}
+    lines = profile_table([later, row]).splitlines()
+    old = lines.index("| discrete (paper size) | `abc1234` | training step, stage 1 | `aten::convolution_backward` 32 % (22) |")
+    assert lines[old + 1] == "| discrete (paper size) | `def5678` | DDIM denoising | `aten::addmm` 70 % (160) |"
+    assert any(line.startswith("Measured 2026-12-16 11:00 UTC at `def5678`") and "`python x --profile`" in line
+               for line in lines)
     assert profile_table([{"setup": "act (default)"}]) == ""
 
 
