@@ -27,6 +27,8 @@ PEER_NOTES = {
     "discrete": "this plugin, CPU flag set (epsilon prediction, the paper's objective)",
     "discrete:x0": "CPU flag set + `--policy.prediction_type=sample` (the denoiser predicts z_0)",
     "discrete:x0_no_restarts": "as `discrete:x0` + `--policy.dead_code_threshold=0` (no dead-code restarts)",
+    "discrete:x0_sep": "as `discrete:x0` + `--policy.separate_denoiser_encoder=true` (the denoiser's own observation "
+                       "encoder, backbone included, trains in stage 2)",
     "diffusion": "no language input",
     "act": "no language input",
     "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
