@@ -18,6 +18,7 @@ import shlex
 import shutil
 import statistics
 from collections import defaultdict
+from datetime import datetime
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -232,6 +233,12 @@ def speed_table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _same_session(date_a: str, date_b: str, hours: float = 1.0) -> bool:
+    """Two speed rows ("YYYY-MM-DD HH:MM UTC") measured within `hours` of each other, i.e. on one machine session."""
+    a, b = (datetime.strptime(d.removesuffix(" UTC"), "%Y-%m-%d %H:%M") for d in (date_a, date_b))
+    return abs((a - b).total_seconds()) <= hours * 3600
+
+
 def before_after_table(before: list[dict], after: list[dict]) -> str:
     """Each setup of the speed table beside its measurements at older commits (`--speed_before`), oldest first."""
     now = {r["setup"]: r for r in after}
@@ -257,6 +264,8 @@ def before_after_table(before: list[dict], after: list[dict]) -> str:
     key = "DDIM denoising"
     for setup, rows in chains.items():
         for b, a in zip(rows, rows[1:]):
+            if not _same_session(b["date"], a["date"]):
+                continue  # another session of the machine class: its speed differs by more than the change
             if key in b.get("inference_breakdown_ms", {}) and key in a.get("inference_breakdown_ms", {}):
                 x, y = b["inference_breakdown_ms"][key], a["inference_breakdown_ms"][key]
                 out.append(f"- {setup}, `{b.get('commit', '?')}` -> `{a.get('commit', '?')}` ({b['date']} -> "
@@ -266,7 +275,8 @@ def before_after_table(before: list[dict], after: list[dict]) -> str:
     for b in sorted(before, key=lambda r: r["date"]):
         commands.setdefault(b["command"], b["date"])
     cmds = "; ".join(f"{date}: `{command}`" for command, date in commands.items())
-    return "\n".join(out) + f"\n\nBefore: {cmds}; after: the speed table's run.\n"
+    return ("\n".join(out) + f"\n\nChanges are given between consecutive rows measured within an hour of each other "
+            f"(one machine session). Before: {cmds}; after: the speed table's run.\n")
 
 
 def profile_table(rows: list[dict]) -> str:

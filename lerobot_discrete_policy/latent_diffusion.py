@@ -10,7 +10,8 @@ so `sample` computes it once per chunk (`observation_film`) instead of once per 
 
 The UNet's 1-D convolutions run as one matrix multiply over the unfolded token windows (`GemmConv1d`) on CPU: the
 token axis is only 1-16 long, and at batch 1 PyTorch's CPU dispatch sends such inputs to its native im2col path
-(`_slow_conv2d_forward`, 70 % of DDIM time at the paper size), about 2.5x slower than the single GEMM.
+(`_slow_conv2d_forward`, 70 % of DDIM time at the paper size); the single GEMM takes 21-26 % off DDIM denoising and
+speeds up stage-2 training (BENCHMARKS.md, "Our own bottlenecks").
 """
 
 from __future__ import annotations

@@ -149,21 +149,23 @@ def test_scaling_table_ignores_a_larger_set_that_nests_nothing():
 def test_before_after_chains_each_setups_older_commits_oldest_first():
     from benchmark_report import before_after_table
 
-    row = {"setup": "discrete (paper size)", "chunk_p50_ms": 300.0, "per_action_ms": 20.0, "date": "2026-12-15 05:45",
+    row = {"setup": "discrete (paper size)", "chunk_p50_ms": 300.0, "per_action_ms": 20.0, "date": "2026-12-15 05:45 UTC",
            "command": "PYTHONPATH=/tmp/old python examples/benchmark_speed.py --only discrete",
            "inference_breakdown_ms": {"observation encoder": 90.0, "DDIM denoising": 200.0}}
-    middle = {**row, "commit": "bbb", "date": "2026-12-16 11:00", "chunk_p50_ms": 250.0, "command": "PYTHONPATH=/tmp/b x",
+    middle = {**row, "commit": "bbb", "date": "2026-12-16 11:00 UTC", "chunk_p50_ms": 250.0, "command": "PYTHONPATH=/tmp/b x",
               "inference_breakdown_ms": {"observation encoder": 90.0, "DDIM denoising": 150.0}}
     before = [middle, {**row, "commit": "aaa"}, {**row, "setup": "act (default)", "commit": "aaa"}]
-    after = [{**row, "commit": "ccc", "date": "2026-12-16 11:10", "chunk_p50_ms": 200.0,
+    after = [{**row, "commit": "ccc", "date": "2026-12-16 11:10 UTC", "chunk_p50_ms": 200.0,
               "inference_breakdown_ms": {"observation encoder": 90.0, "DDIM denoising": 100.0}}]
     md = before_after_table(before, after)
     lines = md.splitlines()
-    first = lines.index("| discrete (paper size) | `aaa` | 2026-12-15 05:45 | 300 | 20.0 | 90 | 200 |")
-    assert lines[first + 1] == "| discrete (paper size) | `bbb` | 2026-12-16 11:00 | 250 | 20.0 | 90 | 150 |"
-    assert lines[first + 2] == "| discrete (paper size) | `ccc` | 2026-12-16 11:10 | 200 | 20.0 | 90 | 100 |"
-    assert "`aaa` -> `bbb` (2026-12-15 05:45 -> 2026-12-16 11:00): DDIM denoising 200 -> 150 ms per chunk (-25 %)" in md
-    assert "`bbb` -> `ccc`" in md and "-33 %" in md
+    first = lines.index("| discrete (paper size) | `aaa` | 2026-12-15 05:45 UTC | 300 | 20.0 | 90 | 200 |")
+    assert lines[first + 1] == "| discrete (paper size) | `bbb` | 2026-12-16 11:00 UTC | 250 | 20.0 | 90 | 150 |"
+    assert lines[first + 2] == "| discrete (paper size) | `ccc` | 2026-12-16 11:10 UTC | 200 | 20.0 | 90 | 100 |"
+    # aaa and bbb ran on different days (machine sessions): no change is computed between them
+    assert "`aaa` -> `bbb`" not in md
+    assert ("`bbb` -> `ccc` (2026-12-16 11:00 UTC -> 2026-12-16 11:10 UTC): DDIM denoising 150 -> 100 ms per chunk "
+            "(-33 %)") in md
     assert "act (default)" not in md and "PYTHONPATH=/tmp/old" in md and "PYTHONPATH=/tmp/b x" in md
     assert before_after_table(before, []) == ""
 
