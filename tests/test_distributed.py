@@ -87,11 +87,12 @@ def _rank_main(rank: int, world: int, port: int, text_encoder: str, out_dir: str
     z = _stats_latents()[rank * shard:(rank + 1) * shard]
     stats = LatentDiffusion(inner.config, global_cond_dim=4)
     stats.fit_latent_stats(z)
-    if rank == 0:
+    if rank == 0:  # written whole or not at all: the parent may read it while the ranks are still exiting
         torch.save(
             {"losses": mean_losses, "same": same, "states": states, "stats": (stats.latent_mean, stats.latent_std)},
-            os.path.join(out_dir, "ddp.pt"),
+            os.path.join(out_dir, "ddp.pt.tmp"),
         )
+        os.replace(os.path.join(out_dir, "ddp.pt.tmp"), os.path.join(out_dir, "ddp.pt"))
     dist.destroy_process_group()
 
 
@@ -109,8 +110,20 @@ def _run_ddp(text_encoder: str, tmp_path, deadline_s: float = 420.0, attempts: i
         ctx = mp.start_processes(_rank_main, args=(2, _free_port(), text_encoder, str(tmp_path), kw), nprocs=2,
                                  start_method="spawn", join=False)
         start = time.monotonic()
+        finished_at = None
         try:
             while not ctx.join(timeout=5):
+                if (tmp_path / "ddp.pt").exists():
+                    # Every collective is done and rank 0 wrote the results. In the full-suite fresh-clone CI of
+                    # 2026-12-15 the ranks then never exited (twice, 420 s each; never seen alone): allow a grace
+                    # period, then kill them and check the results, which is what the test is about.
+                    finished_at = finished_at or time.monotonic()
+                    if time.monotonic() - finished_at > 60:
+                        warnings.warn("the DDP ranks wrote their results but did not exit within 60 s; killed")
+                        for p in ctx.processes:
+                            if p.is_alive():
+                                p.kill()
+                        break
                 if time.monotonic() - start > deadline_s:
                     raise TimeoutError(f"the 2 ranks did not finish within {deadline_s:.0f} s")
             return torch.load(tmp_path / "ddp.pt", weights_only=False)
