@@ -610,8 +610,9 @@ def main() -> None:
             "(`FiLMResidualBlock1d.observation_film`, from `21282b1`). (2) The UNet's 1-D convolutions run as unfold + "
             "one matrix multiply on CPU (`GemmConv1d`): at batch 1 PyTorch sent these short-token inputs to its "
             "native `_slow_conv2d_forward` (the profile below, rows before `GemmConv1d`). The frozen text encoder "
-            "was already cached per instruction. Rows of different dates ran on different sessions of this machine "
-            "class: compare consecutive rows of the same date.\n\n"
+            "was already cached per instruction. Rows hours apart ran on different sessions of this machine class, "
+            "whose speed differs by more than these changes (`21282b1` -> `1a48e12` changed no package code), so "
+            "compare only rows measured together.\n\n"
             + before_after_md)
     profile_md = profile_table(_load(RESULTS / "profile.jsonl"))
     if profile_md:
