@@ -48,21 +48,47 @@ class GemmConv1d(nn.Conv1d):
         return F.linear(windows, self.weight.reshape(self.out_channels, -1), self.bias).transpose(1, 2)
 
 
+class GemmConvTranspose1d(nn.ConvTranspose1d):
+    """`nn.ConvTranspose1d` (zero padding, no dilation, one group, no output padding) on CPU as one GEMM + fold.
+
+    A transposed convolution scatters `x[:, :, s] @ W[:, :, k]` to output position `s * stride - padding + k`;
+    `F.fold` is that scatter-add. Why: at batch 1 PyTorch runs this layer through its native
+    `slow_conv_transpose2d` (9 % of a paper-size DDIM chunk after `GemmConv1d`). Same parameters, state-dict keys
+    and output (to float rounding) as the layer it replaces; other devices keep the stock kernel.
+    """
+
+    def forward(self, x: Tensor, output_size: list[int] | None = None) -> Tensor:
+        """x: (B, in_channels, T) -> (B, out_channels, (T - 1) * stride - 2 * padding + kernel_size)."""
+        if x.device.type != "cpu" or output_size is not None:
+            return super().forward(x, output_size)
+        (k,), (stride,), (pad,) = self.kernel_size, self.stride, self.padding
+        b, c_in, t = x.shape
+        t_out = (t - 1) * stride - 2 * pad + k
+        columns = torch.matmul(x.transpose(1, 2), self.weight.reshape(c_in, -1)).transpose(1, 2)  # (B, C_out*k, T)
+        y = F.fold(columns, output_size=(1, t_out), kernel_size=(1, k), stride=(1, stride), padding=(0, pad))
+        y = y.squeeze(2)
+        return y if self.bias is None else y + self.bias[None, :, None]
+
+
 def use_gemm_convs_(module: nn.Module) -> nn.Module:
-    """Turns every plain `nn.Conv1d` inside `module` into a `GemmConv1d` in place; returns module.
+    """Turns every plain `nn.Conv1d` / `nn.ConvTranspose1d` inside `module` into its GEMM form in place.
 
     The class is swapped on the existing objects, so parameters are neither copied nor re-initialized (no random
-    numbers are drawn: seeds give the same weights as with `nn.Conv1d`).
+    numbers are drawn: seeds give the same weights as with the stock layers). Returns `module`.
     """
+    gemm_class = {nn.Conv1d: GemmConv1d, nn.ConvTranspose1d: GemmConvTranspose1d}
     for conv in module.modules():
-        if type(conv) is not nn.Conv1d:
+        if type(conv) not in gemm_class:
             continue
-        if conv.padding_mode != "zeros" or conv.dilation != (1,) or conv.groups != 1 or isinstance(conv.padding, str):
+        output_padding = getattr(conv, "output_padding", (0,))
+        if (conv.padding_mode != "zeros" or conv.dilation != (1,) or conv.groups != 1
+                or isinstance(conv.padding, str) or output_padding != (0,)):  # fmt: skip
             raise ValueError(
-                f"GemmConv1d supports zero padding, dilation 1, groups 1 and integer padding; got padding_mode="
-                f"{conv.padding_mode!r}, dilation={conv.dilation}, groups={conv.groups}, padding={conv.padding!r}"
+                f"{gemm_class[type(conv)].__name__} supports zero padding, dilation 1, groups 1, integer padding and "
+                f"no output padding; got padding_mode={conv.padding_mode!r}, dilation={conv.dilation}, "
+                f"groups={conv.groups}, padding={conv.padding!r}, output_padding={output_padding}"
             )
-        conv.__class__ = GemmConv1d
+        conv.__class__ = gemm_class[type(conv)]
     return module
 
 

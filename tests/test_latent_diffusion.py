@@ -3,7 +3,13 @@ import torch
 
 from torch import nn
 
-from lerobot_discrete_policy.latent_diffusion import GemmConv1d, LatentDiffusion, LatentUnet1d, use_gemm_convs_
+from lerobot_discrete_policy.latent_diffusion import (
+    GemmConv1d,
+    GemmConvTranspose1d,
+    LatentDiffusion,
+    LatentUnet1d,
+    use_gemm_convs_,
+)
 
 from conftest import make_tiny_config
 
@@ -77,6 +83,26 @@ def test_gemm_conv_equals_the_convolution_it_replaces_forward_and_backward(kerne
     torch.testing.assert_close(conv.bias.grad, reference.bias.grad)
 
 
+@pytest.mark.parametrize(("kernel", "stride", "padding", "batch", "length"),
+                         [(4, 2, 1, 1, 2), (4, 2, 1, 3, 4), (4, 2, 1, 2, 1), (3, 1, 1, 2, 5), (5, 3, 0, 1, 3)])
+def test_gemm_conv_transpose_equals_the_layer_it_replaces_forward_and_backward(kernel, stride, padding, batch, length):
+    conv = nn.ConvTranspose1d(6, 10, kernel, stride, padding)
+    reference = nn.ConvTranspose1d(6, 10, kernel, stride, padding)
+    reference.load_state_dict(conv.state_dict())
+    use_gemm_convs_(nn.Sequential(conv))
+    assert type(conv) is GemmConvTranspose1d and list(conv.state_dict()) == ["weight", "bias"]
+    x = torch.randn(batch, 6, length, requires_grad=True)
+    x_ref = x.detach().clone().requires_grad_(True)
+    y, y_ref = conv(x), reference(x_ref)
+    assert y.shape == y_ref.shape
+    torch.testing.assert_close(y, y_ref)
+    y.square().sum().backward()
+    y_ref.square().sum().backward()
+    torch.testing.assert_close(x.grad, x_ref.grad)
+    torch.testing.assert_close(conv.weight.grad, reference.weight.grad)
+    torch.testing.assert_close(conv.bias.grad, reference.bias.grad)
+
+
 def test_unet_runs_every_conv1d_as_gemm_with_the_weights_and_random_stream_of_stock_convs(monkeypatch):
     """Seeded runs give the same weights as before GemmConv1d: the swap draws no random numbers."""
     from lerobot_discrete_policy import latent_diffusion
@@ -86,14 +112,15 @@ def test_unet_runs_every_conv1d_as_gemm_with_the_weights_and_random_stream_of_st
     torch.manual_seed(0)
     unet = LatentUnet1d(**kwargs)
     rng_after = torch.get_rng_state()
-    assert not [m for m in unet.modules() if type(m) is nn.Conv1d]
+    assert not [m for m in unet.modules() if type(m) in (nn.Conv1d, nn.ConvTranspose1d)]
     assert len([m for m in unet.modules() if isinstance(m, GemmConv1d)]) > 10
+    assert len([m for m in unet.modules() if isinstance(m, GemmConvTranspose1d)]) == 2
 
     monkeypatch.setattr(latent_diffusion, "use_gemm_convs_", lambda module: module)
     torch.manual_seed(0)
     stock = LatentUnet1d(**kwargs)
     assert torch.equal(torch.get_rng_state(), rng_after)
-    assert not [m for m in stock.modules() if isinstance(m, GemmConv1d)]
+    assert not [m for m in stock.modules() if isinstance(m, (GemmConv1d, GemmConvTranspose1d))]
     for (name, p), (_, q) in zip(unet.state_dict().items(), stock.state_dict().items(), strict=True):
         assert torch.equal(p, q), name
     z, t, cond = torch.randn(1, 8, 8), torch.tensor([7]), torch.randn(1, 10)
@@ -103,3 +130,5 @@ def test_unet_runs_every_conv1d_as_gemm_with_the_weights_and_random_stream_of_st
 def test_gemm_conv_refuses_what_it_cannot_compute():
     with pytest.raises(ValueError, match="groups=2"):
         use_gemm_convs_(nn.Sequential(nn.Conv1d(4, 4, 3, groups=2)))
+    with pytest.raises(ValueError, match=r"GemmConvTranspose1d .* output_padding=\(1,\)"):
+        use_gemm_convs_(nn.Sequential(nn.ConvTranspose1d(4, 4, 4, 2, 1, output_padding=1)))
