@@ -222,6 +222,7 @@ def speed_table(rows: list[dict]) -> str:
         if "inference_breakdown_ms" in r:
             parts = ", ".join(f"{k} {v:.0f} ms" for k, v in r["inference_breakdown_ms"].items())
             lines.append(f"- {r['setup']}, one chunk: {parts}.")
+    lines += speed_floors(ours, ddpm, act)
     runs: dict[str, list[dict]] = {}
     for r in rows:  # rows appended by separate runs of the script each name their own run
         runs.setdefault(r["command"], []).append(r)
@@ -231,6 +232,32 @@ def speed_table(rows: list[dict]) -> str:
         lines.append(f"\nMeasured{which} {r0['date']} on {r0['machine']}, {r0['torch_threads']} torch threads, "
                      f"training batch {r0['train_batch_size']}: `{command}`.")
     return "\n".join(lines) + "\n"
+
+
+def speed_floors(ours: dict | None, ddpm: dict | None, act: dict | None) -> list[str]:
+    """What bounds paper-size inference on this machine, from the measured row: the bullets for BENCHMARKS.md."""
+    if not ours or "inference_breakdown_ms" not in ours:
+        return []
+    parts, n = ours["inference_breakdown_ms"], ours["n_action_steps"]
+    lines = []
+    if "memory_read_GBps" in ours and "denoiser_params_M" in ours:
+        gb = ours["denoiser_params_M"] * 1e6 * 4 * ours["ddim_steps"] / 1e9
+        floor_ms = 1000 * gb / ours["memory_read_GBps"]
+        lines.append(f"- DDIM at batch 1 reads every denoiser weight once per step: {ours['denoiser_params_M']:.1f} M "
+                     f"float32 weights x {ours['ddim_steps']} steps = {gb:.2f} GB per chunk, which at this machine's "
+                     f"memory read bandwidth ({ours['memory_read_GBps']:.1f} GB/s, a `sum` over 1 GiB) takes at "
+                     f"least {floor_ms:.0f} ms; measured {parts['DDIM denoising']:.0f} ms.")
+    rest = sum(v for k, v in parts.items() if k != "DDIM denoising")
+    budgets = []
+    if ddpm:
+        budgets.append(f"100x the default Diffusion Policy needs at most {ddpm['per_action_ms'] / 100 * n:.0f} ms")
+    if act:
+        budgets.append(f"3x ACT at most {3 * act['per_action_ms'] * n:.0f} ms")
+    if budgets:
+        lines.append(f"- Per chunk of {n} executed actions, " + " and ".join(budgets) + "; everything but DDIM "
+                     f"(observation encoder, VQ-VAE decoder, text, snapping) takes {rest:.0f} ms of the paper-size "
+                     "chunk.")
+    return lines
 
 
 def _same_session(date_a: str, date_b: str, hours: float = 1.0) -> bool:

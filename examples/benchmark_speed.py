@@ -212,6 +212,20 @@ def measure_training(cfg, policy, pre, batch_size: int, steps: int, profile_into
     return out
 
 
+def memory_read_GBps(n_bytes: int = 2**30) -> float:
+    """This machine's memory read bandwidth: best of 5 `sum`s over a 1 GiB float32 tensor (far beyond the caches).
+
+    The floor of DDIM denoising at batch 1, which reads every denoiser weight once per step."""
+    x = torch.ones(n_bytes // 4)
+    x.sum()
+    best = float("inf")
+    for _ in range(5):
+        start = time.perf_counter()
+        x.sum()
+        best = min(best, time.perf_counter() - start)
+    return n_bytes / best / 1e9
+
+
 def run_one(name: str, models: Path, args) -> dict:
     torch.manual_seed(0)
     policy_type, overrides = setups(models)[name]
@@ -220,6 +234,8 @@ def run_one(name: str, models: Path, args) -> dict:
     row.update(measure_inference(cfg, policy, pre, post, args.budget_s, args.min_chunks, args.max_chunks))
     if policy_type == "discrete":
         row["inference_breakdown_ms"] = discrete_breakdown(policy, pre)
+        row["denoiser_params_M"] = sum(p.numel() for p in policy.latent_diffusion.denoiser.parameters()) / 1e6
+        row["ddim_steps"] = cfg.num_inference_steps
     profile = discrete_profile(policy, pre) if args.profile and policy_type == "discrete" else None
     row.update(measure_training(cfg, policy, pre, args.train_batch_size, args.train_steps, profile))
     if profile is not None:
@@ -268,6 +284,7 @@ def main() -> None:
     if args.only:
         wanted = args.only.split(",")
         names = [n for n in names if n in wanted or n.split(" ")[0] in wanted]
+    bandwidth = memory_read_GBps()  # here, not in a setup's process: the 1 GiB would count in its peak memory
     for name in names:
         cmd = [sys.executable, __file__, "--child", name] + [
             f"--{k}={v}" for k, v in vars(args).items() if k not in ("child", "only", "profile") and v is not None
@@ -279,6 +296,7 @@ def main() -> None:
             continue
         row = json.loads(lines[-1][len("RESULT "):])
         prefix = f"PYTHONPATH={os.environ['PYTHONPATH']} " if os.environ.get("PYTHONPATH") else ""
+        row["memory_read_GBps"] = round(bandwidth, 1)
         row["command"] = prefix + "python examples/benchmark_speed.py " + shlex.join(sys.argv[1:])
         with args.out.open("a") as f:
             f.write(json.dumps(row) + "\n")
