@@ -64,33 +64,19 @@ def test_split_film_equals_lerobots_block_on_the_concatenated_condition(scale):
     torch.testing.assert_close(unet(z, t, film=unet.observation_film(cond)), unet(z, t, cond))
 
 
-@pytest.mark.parametrize(("kernel", "stride", "padding", "batch", "length"),
-                         [(5, 1, 2, 1, 8), (3, 2, 1, 4, 8), (1, 1, 0, 2, 1), (5, 1, 2, 3, 2)])
-def test_gemm_conv_equals_the_convolution_it_replaces_forward_and_backward(kernel, stride, padding, batch, length):
-    conv = nn.Conv1d(6, 10, kernel, stride, padding)
-    reference = nn.Conv1d(6, 10, kernel, stride, padding)
+@pytest.mark.parametrize(
+    ("stock", "gemm", "kernel", "stride", "padding", "batch", "length"),
+    [(nn.Conv1d, GemmConv1d, *case) for case in [(5, 1, 2, 1, 8), (3, 2, 1, 4, 8), (1, 1, 0, 2, 1), (5, 1, 2, 3, 2)]]
+    + [(nn.ConvTranspose1d, GemmConvTranspose1d, *case)
+       for case in [(4, 2, 1, 1, 2), (4, 2, 1, 3, 4), (4, 2, 1, 2, 1), (3, 1, 1, 2, 5), (5, 3, 0, 1, 3)]],
+)
+def test_gemm_conv_equals_the_layer_it_replaces_forward_and_backward(stock, gemm, kernel, stride, padding, batch,
+                                                                      length):
+    conv = stock(6, 10, kernel, stride, padding)
+    reference = stock(6, 10, kernel, stride, padding)
     reference.load_state_dict(conv.state_dict())
     use_gemm_convs_(nn.Sequential(conv))
-    assert type(conv) is GemmConv1d and list(conv.state_dict()) == ["weight", "bias"]
-    x = torch.randn(batch, 6, length, requires_grad=True)
-    x_ref = x.detach().clone().requires_grad_(True)
-    y, y_ref = conv(x), reference(x_ref)
-    torch.testing.assert_close(y, y_ref)
-    y.square().sum().backward()
-    y_ref.square().sum().backward()
-    torch.testing.assert_close(x.grad, x_ref.grad)
-    torch.testing.assert_close(conv.weight.grad, reference.weight.grad)
-    torch.testing.assert_close(conv.bias.grad, reference.bias.grad)
-
-
-@pytest.mark.parametrize(("kernel", "stride", "padding", "batch", "length"),
-                         [(4, 2, 1, 1, 2), (4, 2, 1, 3, 4), (4, 2, 1, 2, 1), (3, 1, 1, 2, 5), (5, 3, 0, 1, 3)])
-def test_gemm_conv_transpose_equals_the_layer_it_replaces_forward_and_backward(kernel, stride, padding, batch, length):
-    conv = nn.ConvTranspose1d(6, 10, kernel, stride, padding)
-    reference = nn.ConvTranspose1d(6, 10, kernel, stride, padding)
-    reference.load_state_dict(conv.state_dict())
-    use_gemm_convs_(nn.Sequential(conv))
-    assert type(conv) is GemmConvTranspose1d and list(conv.state_dict()) == ["weight", "bias"]
+    assert type(conv) is gemm and list(conv.state_dict()) == ["weight", "bias"]
     x = torch.randn(batch, 6, length, requires_grad=True)
     x_ref = x.detach().clone().requires_grad_(True)
     y, y_ref = conv(x), reference(x_ref)
