@@ -631,12 +631,14 @@ def main() -> None:
     if before_after_md:
         before_after_md = (
             "### Our own bottlenecks, before -> after\n\nThe breakdown above puts most of a paper-size chunk in DDIM "
-            "denoising. Two changes, each exact (tested against the computation it replaces): (1) each UNet block's "
+            "denoising. Three changes, each exact (tested against the computation it replaces): (1) each UNet block's "
             "FiLM layer reads [step embedding, observation] and the observation part (42 % of the UNet's weights at "
             "the paper size) is the same at every DDIM step; it is computed once per chunk "
             "(`FiLMResidualBlock1d.observation_film`, from `21282b1`). (2) The UNet's 1-D convolutions run as unfold + "
             "one matrix multiply on CPU (`GemmConv1d`): at batch 1 PyTorch sent these short-token inputs to its "
-            "native `_slow_conv2d_forward` (the profile below, rows before `GemmConv1d`). The frozen text encoder "
+            "native `_slow_conv2d_forward` (the profile below, rows before `GemmConv1d`). (3) The same for its "
+            "upsampling `ConvTranspose1d` layers (`GemmConvTranspose1d`: one matrix multiply + `F.fold`, from "
+            "`d4328a8`), which ran in `slow_conv_transpose2d`. The frozen text encoder "
             "was already cached per instruction. Rows hours apart ran on different sessions of this machine class, "
             "whose speed differs by more than these changes (`21282b1` -> `1a48e12` changed no package code), so "
             "compare only rows measured together.\n\n"
