@@ -240,13 +240,16 @@ def speed_floors(ours: dict | None, ddpm: dict | None, act: dict | None) -> list
         return []
     parts, n = ours["inference_breakdown_ms"], ours["n_action_steps"]
     lines = []
-    if "memory_read_GBps" in ours and "denoiser_params_M" in ours:
-        gb = ours["denoiser_params_M"] * 1e6 * 4 * ours["ddim_steps"] / 1e9
+    if {"memory_read_GBps", "denoiser_params_M", "denoiser_once_per_chunk_params_M"} <= ours.keys():
+        once, steps = ours["denoiser_once_per_chunk_params_M"], ours["ddim_steps"]
+        per_step = ours["denoiser_params_M"] - once
+        gb = (per_step * steps + once) * 1e6 * 4 / 1e9
         floor_ms = 1000 * gb / ours["memory_read_GBps"]
-        lines.append(f"- DDIM at batch 1 reads every denoiser weight once per step: {ours['denoiser_params_M']:.1f} M "
-                     f"float32 weights x {ours['ddim_steps']} steps = {gb:.2f} GB per chunk, which at this machine's "
-                     f"memory read bandwidth ({ours['memory_read_GBps']:.1f} GB/s, a `sum` over 1 GiB) takes at "
-                     f"least {floor_ms:.0f} ms; measured {parts['DDIM denoising']:.0f} ms.")
+        lines.append(f"- DDIM at batch 1 reads the denoiser's weights from memory: {per_step:.1f} M float32 weights at "
+                     f"each of {steps} steps plus {once:.1f} M once per chunk (the observation's FiLM terms) = "
+                     f"{gb:.2f} GB per chunk, which at this machine's memory read bandwidth "
+                     f"({ours['memory_read_GBps']:.1f} GB/s, a `sum` over 1 GiB) takes at least {floor_ms:.0f} ms; "
+                     f"measured {parts['DDIM denoising']:.0f} ms.")
     rest = sum(v for k, v in parts.items() if k != "DDIM denoising")
     budgets = []
     if ddpm:

@@ -234,7 +234,13 @@ def run_one(name: str, models: Path, args) -> dict:
     row.update(measure_inference(cfg, policy, pre, post, args.budget_s, args.min_chunks, args.max_chunks))
     if policy_type == "discrete":
         row["inference_breakdown_ms"] = discrete_breakdown(policy, pre)
-        row["denoiser_params_M"] = sum(p.numel() for p in policy.latent_diffusion.denoiser.parameters()) / 1e6
+        denoiser = policy.latent_diffusion.denoiser
+        row["denoiser_params_M"] = sum(p.numel() for p in denoiser.parameters()) / 1e6
+        # The observation's share of each FiLM layer is applied once per chunk, not at every DDIM step.
+        row["denoiser_once_per_chunk_params_M"] = sum(
+            b.cond_encoder[1].weight[:, b.step_embed_dim :].numel() + b.cond_encoder[1].bias.numel()
+            for b in denoiser.blocks()
+        ) / 1e6
         row["ddim_steps"] = cfg.num_inference_steps
     profile = discrete_profile(policy, pre) if args.profile and policy_type == "discrete" else None
     row.update(measure_training(cfg, policy, pre, args.train_batch_size, args.train_steps, profile))

@@ -203,14 +203,15 @@ def test_a_peer_note_says_what_the_peer_was_given_on_its_tier():
 
 def test_speed_floors_are_derived_from_the_measured_row():
     ours = {"setup": "discrete (paper size)", "n_action_steps": 16, "per_action_ms": 10.0, "memory_read_GBps": 25.0,
-            "denoiser_params_M": 100.0, "ddim_steps": 10,
+            "denoiser_params_M": 100.0, "denoiser_once_per_chunk_params_M": 40.0, "ddim_steps": 10,
             "inference_breakdown_ms": {"text encoder (cached)": 0.0, "observation encoder": 80.0,
                                        "DDIM denoising": 170.0, "snap to codes": 0.0, "VQ-VAE decoder": 20.0}}
     ddpm, act = {"per_action_ms": 1000.0}, {"per_action_ms": 2.0}
     md = "\n".join(speed_floors(ours, ddpm, act))
-    # 100 M weights x 4 B x 10 steps = 4 GB; at 25 GB/s 160 ms.
-    assert "= 4.00 GB per chunk" in md and "takes at least 160 ms; measured 170 ms" in md
+    # (60 M x 10 steps + 40 M once) x 4 B = 2.56 GB; at 25 GB/s 102 ms.
+    assert "60.0 M float32 weights at each of 10 steps plus 40.0 M once per chunk" in md
+    assert "= 2.56 GB per chunk" in md and "takes at least 102 ms; measured 170 ms" in md
     # 1000 ms / 100 x 16 actions = 160 ms; 3 x 2 ms x 16 = 96 ms; encoder + decoder = 100 ms.
     assert "at most 160 ms and 3x ACT at most 96 ms" in md and "takes 100 ms of the paper-size chunk" in md
-    older = {k: v for k, v in ours.items() if k not in ("memory_read_GBps", "denoiser_params_M")}
+    older = {k: v for k, v in ours.items() if k != "denoiser_once_per_chunk_params_M"}
     assert "GB per chunk" not in "\n".join(speed_floors(older, ddpm, act))  # rows of older runs: no floor line
