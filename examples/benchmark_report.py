@@ -652,8 +652,9 @@ def main() -> None:
             "### Where the time goes (torch.profiler)\n\nAt batch 1 PyTorch's CPU dispatch runs `nn.Conv1d` on "
             "the UNet's inputs (a few latent tokens, up to 2048 input channels) through its native "
             "`_slow_conv2d_forward` rather than oneDNN; the rows at the older commit show it. With `GemmConv1d` the "
-            "same layers are single GEMMs (`aten::addmm`) that read each weight once per DDIM step, so DDIM "
-            "denoising costs about (UNet weights) x (DDIM steps) whatever the observation:\n\n" + profile_md)
+            "same layers are single GEMMs (`aten::addmm`) and the upsampling layers GEMM + fold (`GemmConvTranspose1d`, "
+            "rows at `8173e28`: `slow_conv_transpose2d` is gone); each reads its weights once per DDIM step (the "
+            "observation's FiLM weights once per chunk):\n\n" + profile_md)
     embodiments = _load(RESULTS / "embodiments.jsonl")
     success_md, summary = success_tables(rows) if rows else ("No success runs yet.\n", {})
     figs = []
