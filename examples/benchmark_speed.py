@@ -215,7 +215,7 @@ def measure_training(cfg, policy, pre, batch_size: int, steps: int, profile_into
 def memory_read_GBps(n_bytes: int = 2**30) -> float:
     """This machine's memory read bandwidth: best of 5 `sum`s over a 1 GiB float32 tensor (far beyond the caches).
 
-    The floor of DDIM denoising at batch 1, which reads every denoiser weight once per step."""
+    The floor of DDIM denoising at batch 1, which reads the denoiser's weights from memory at every step."""
     x = torch.ones(n_bytes // 4)
     x.sum()
     best = float("inf")
@@ -238,8 +238,7 @@ def run_one(name: str, models: Path, args) -> dict:
         row["denoiser_params_M"] = sum(p.numel() for p in denoiser.parameters()) / 1e6
         # The observation's share of each FiLM layer is applied once per chunk, not at every DDIM step.
         row["denoiser_once_per_chunk_params_M"] = sum(
-            b.cond_encoder[1].weight[:, b.step_embed_dim :].numel() + b.cond_encoder[1].bias.numel()
-            for b in denoiser.blocks()
+            t.numel() for block in denoiser.blocks() for t in block.observation_film_parameters()
         ) / 1e6
         row["ddim_steps"] = cfg.num_inference_steps
     profile = discrete_profile(policy, pre) if args.profile and policy_type == "discrete" else None

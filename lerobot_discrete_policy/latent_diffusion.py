@@ -103,10 +103,14 @@ class FiLMResidualBlock1d(DiffusionConditionalResidualBlock1d):
         super().__init__(in_channels, out_channels, **kwargs)
         self.step_embed_dim = step_embed_dim
 
+    def observation_film_parameters(self) -> tuple[Tensor, Tensor]:
+        """The FiLM layer's observation columns and bias: (cond_channels, global_cond_dim), (cond_channels,)."""
+        linear = self.cond_encoder[1]
+        return linear.weight[:, self.step_embed_dim :], linear.bias
+
     def observation_film(self, global_cond: Tensor) -> Tensor:
         """(B, global_cond_dim) -> the observation's share of the FiLM output, (B, cond_channels)."""
-        linear = self.cond_encoder[1]
-        return F.linear(F.mish(global_cond), linear.weight[:, self.step_embed_dim :], linear.bias)
+        return F.linear(F.mish(global_cond), *self.observation_film_parameters())
 
     def forward(self, x: Tensor, step_embed: Tensor, observation_film: Tensor) -> Tensor:
         """x: (B, in_channels, T), step_embed: (B, step_embed_dim), observation_film: (B, cond_channels)."""
