@@ -11,7 +11,8 @@ so `sample` computes it once per chunk (`observation_film`) instead of once per 
 The UNet's 1-D convolutions run as one matrix multiply over the unfolded token windows (`GemmConv1d`) on CPU: the
 token axis is only 1-16 long, and at batch 1 PyTorch's CPU dispatch sends such inputs to its native im2col path
 (`_slow_conv2d_forward`, 70 % of DDIM time at the paper size); the single GEMM takes 21-26 % off DDIM denoising and
-speeds up stage-2 training (BENCHMARKS.md, "Our own bottlenecks").
+speeds up stage-2 training (BENCHMARKS.md, "Our own bottlenecks"). The upsampling layers run likewise as one GEMM
++ fold (`GemmConvTranspose1d`): 2x faster per layer, no end-to-end change measurable beyond run-to-run noise.
 """
 
 from __future__ import annotations
@@ -80,13 +81,12 @@ def use_gemm_convs_(module: nn.Module) -> nn.Module:
     for conv in module.modules():
         if type(conv) not in gemm_class:
             continue
-        output_padding = getattr(conv, "output_padding", (0,))
         if (conv.padding_mode != "zeros" or conv.dilation != (1,) or conv.groups != 1
-                or isinstance(conv.padding, str) or output_padding != (0,)):  # fmt: skip
+                or isinstance(conv.padding, str) or conv.output_padding != (0,)):  # fmt: skip
             raise ValueError(
                 f"{gemm_class[type(conv)].__name__} supports zero padding, dilation 1, groups 1, integer padding and "
                 f"no output padding; got padding_mode={conv.padding_mode!r}, dilation={conv.dilation}, "
-                f"groups={conv.groups}, padding={conv.padding!r}, output_padding={output_padding}"
+                f"groups={conv.groups}, padding={conv.padding!r}, output_padding={conv.output_padding}"
             )
         conv.__class__ = gemm_class[type(conv)]
     return module
