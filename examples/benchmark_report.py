@@ -77,26 +77,30 @@ def _load(path: Path | None) -> list[dict]:
 
 
 def success_tables(rows: list[dict]) -> tuple[str, dict]:
-    """Markdown per (tier, task set), rows = policies; and {(tier, tasks): {policy: (mean, spread, n)}}."""
+    """Markdown per (tier, task set, training steps), rows = policies; and
+    {(tier, tasks, steps): {policy: (mean, spread, n)}}. A set trained at two budgets is two tables: runs of
+    different lengths are never averaged together or compared with each other."""
     by_set: dict[tuple, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for r in rows:
-        by_set[(r["tier"], r["tasks"])][r["policy"]].append(r)
+        by_set[(r["tier"], r["tasks"], r["steps"])][r["policy"]].append(r)
     out, summary = [], {}
-    for (tier, tasks), policies in sorted(by_set.items(), key=lambda kv: (kv[0][0], len(next(iter(kv[1].values()))[0]["per_task_success"]))):
+    for (tier, tasks, steps), policies in sorted(
+            by_set.items(), key=lambda kv: (kv[0][0], len(next(iter(kv[1].values()))[0]["per_task_success"]), kv[0][2])):
         any_row = next(iter(policies.values()))[0]
         task_names = list(any_row["per_task_success"])
-        out.append(f"### Tier {tier}: `{tasks}` ({len(task_names)} tasks)\n")
-        out.append(f"{any_row['steps']} steps at batch {any_row['batch_size']}, {any_row['eval_episodes_per_task']} "
+        out.append(f"### Tier {tier}: `{tasks}` ({len(task_names)} tasks, {steps} steps)\n")
+        out.append(f"{steps} steps at batch {any_row['batch_size']}, {any_row['eval_episodes_per_task']} "
                    f"episodes per task (eval seed 1000), success in %.\n")
         header = ["policy", *map(_short, task_names), "mean", "spread (sd over seeds)", "seeds", "train s", "eval s", "note"]
         out.append("| " + " | ".join(header) + " |")
         out.append("|" + "---|" * len(header))
-        summary[(tier, tasks)] = {}
+        key = (tier, tasks, steps)
+        summary[key] = {}
         for policy, runs in sorted(policies.items(), key=lambda kv: -statistics.mean(r["mean_success"] for r in kv[1])):
             per_task = [statistics.mean(r["per_task_success"][t] for r in runs) for t in task_names]
             means = [r["mean_success"] for r in runs]
             spread = f"{statistics.stdev(means):.1f}" if len(means) > 1 else "n/a (1 seed)"
-            summary[(tier, tasks)][policy] = (statistics.mean(means), spread, len(runs))
+            summary[key][policy] = (statistics.mean(means), spread, len(runs))
             notes = {**PEER_NOTES, **(TIER_V_NOTES if tier == "V" else {})}
             note = notes.get(policy, notes.get(policy.split(":")[0], ""))
             if runs[0].get("codes_in_use") is not None:
@@ -106,12 +110,12 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
                      ",".join(str(r["seed"]) for r in runs), f"{statistics.mean(r['train_s'] for r in runs):.0f}",
                      f"{statistics.mean(r['eval_s'] for r in runs):.0f}", note]
             out.append("| " + " | ".join(cells) + " |")
-        peers = {p: v for p, v in summary[(tier, tasks)].items() if is_peer(p)}
+        peers = {p: v for p, v in summary[key].items() if is_peer(p)}
         if peers:
             best = max(peers, key=lambda p: peers[p][0])
             out.append("")
-            for ours in (p for p in summary[(tier, tasks)] if not is_peer(p)):
-                gap = summary[(tier, tasks)][ours][0] - peers[best][0]
+            for ours in (p for p in summary[key] if not is_peer(p)):
+                gap = summary[key][ours][0] - peers[best][0]
                 target = "meets" if gap >= 10 else "misses"
                 out.append(f"`{ours}` minus the best peer (`{best}`): **{gap:+.1f} points** ({target} the "
                            "+10-point target).")
@@ -128,7 +132,8 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
 
 
 def success_plot(rows: list[dict], path: Path, tier: str = "S") -> Path | None:
-    """Bars of per-task success per policy on one tier's MT10 (its largest set where MT10 was not run)."""
+    """Bars of per-task success per policy on one tier's MT10 (its largest set where MT10 was not run), at the
+    shortest training budget it was run at (the one every peer has)."""
     rows = [r for r in rows if r["tier"] == tier]
     if not rows:
         return None
@@ -139,7 +144,8 @@ def success_plot(rows: list[dict], path: Path, tier: str = "S") -> Path | None:
 
     largest = "mt10" if any(r["tasks"] == "mt10" for r in rows) else max(
         {r["tasks"] for r in rows}, key=lambda t: len(next(r for r in rows if r["tasks"] == t)["per_task_success"]))
-    sel = [r for r in rows if r["tasks"] == largest]
+    steps = min(r["steps"] for r in rows if r["tasks"] == largest)
+    sel = [r for r in rows if r["tasks"] == largest and r["steps"] == steps]
     policies = sorted({r["policy"] for r in sel})
     tasks = list(sel[0]["per_task_success"])
     fig, ax = plt.subplots(figsize=(max(6, 1.1 * len(tasks)), 3.5))
@@ -151,7 +157,7 @@ def success_plot(rows: list[dict], path: Path, tier: str = "S") -> Path | None:
     ax.set_xticks([j + 0.4 - width / 2 for j in range(len(tasks))], [_short(t) for t in tasks], rotation=30, ha="right")
     ax.set_ylabel("success %")
     ax.set_ylim(0, 100)
-    ax.set_title(f"Tier {tier}, {largest}: success per task")
+    ax.set_title(f"Tier {tier}, {largest}, {steps} steps: success per task")
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -161,9 +167,10 @@ def success_plot(rows: list[dict], path: Path, tier: str = "S") -> Path | None:
 
 def scaling_plot(rows: list[dict], summary: dict, path: Path) -> Path | None:
     chain, tasks_of = nested_chain(rows)
-    if not chain:
+    steps = chain_budget(rows, chain)
+    if steps is None:
         return None
-    sets = [("S", t) for t in chain]
+    sets = [("S", t, steps) for t in chain]
     import matplotlib
 
     matplotlib.use("Agg")
@@ -174,7 +181,7 @@ def scaling_plot(rows: list[dict], summary: dict, path: Path) -> Path | None:
     for p in sorted({p for k in sets for p in summary[k]}):
         xs = [n_tasks[k] for k in sets if p in summary[k]]
         ax.plot(xs, [summary[k][p][0] for k in sets if p in summary[k]], marker="o", label=p)
-    ax.set_xlabel("number of tasks")
+    ax.set_xlabel(f"number of tasks ({steps} training steps each)")
     ax.set_ylabel("mean success %")
     ax.legend(fontsize=7)
     fig.tight_layout()
@@ -518,27 +525,43 @@ def nested_chain(rows: list[dict]) -> tuple[list[str], dict[str, set]]:
     return chain, tasks_of
 
 
+def chain_budget(rows: list[dict], chain: list[str]) -> int | None:
+    """The training steps every set of the nested chain was run at (the smallest, if several): the one budget the
+    success-vs-tasks table compares sets at. None when there is no chain or no budget all its sets share."""
+    budgets = [{r["steps"] for r in rows if r["tier"] == "S" and r["tasks"] == t} for t in chain]
+    common = set.intersection(*budgets) if budgets else set()
+    return min(common) if common else None
+
+
+def _margin(pol: dict) -> tuple[float, str] | None:
+    """`ABLATION_BASE`'s mean minus the best peer's on one (set, budget), and that peer; None if either is missing."""
+    peers = {p: v[0] for p, v in pol.items() if is_peer(p)}
+    if ABLATION_BASE not in pol or not peers:
+        return None
+    best = max(peers, key=peers.get)
+    return pol[ABLATION_BASE][0] - peers[best], best
+
+
 def scaling_table(rows: list[dict], summary: dict) -> str:
-    """Success vs number of tasks on nested Tier S task sets (each a subset of the largest), and how our margin over
-    the best peer measured on each set changes with it (the paper: MT-5 -> MT-12 widened it from 25 to 32.5)."""
+    """Success vs number of tasks on nested Tier S task sets (each a subset of the largest) at one training budget,
+    and how our margin over the best peer measured on each set changes with it (the paper: MT-5 -> MT-12 widened it
+    from 25 to 32.5). Sets also trained at other budgets add a margin-per-budget table: at a fixed number of steps a
+    bigger set gets fewer updates per task, so equal updates per task (steps / tasks) separates the two effects."""
     chain, tasks_of = nested_chain(rows)
     if not chain:
         return "Not measured yet: no Tier S task set contains another.\n"
-    policies = sorted({p for t in chain for p in summary[("S", t)] if not p.startswith(ABLATION_PREFIX)
-                       and sum(p in summary[("S", u)] for u in chain) > 1})
+    steps = chain_budget(rows, chain)
+    if steps is None:
+        return "Not measured yet: the nested Tier S task sets share no training budget.\n"
+    at = {t: summary[("S", t, steps)] for t in chain}
+    policies = sorted({p for t in chain for p in at[t] if not p.startswith(ABLATION_PREFIX)
+                       and sum(p in at[u] for u in chain) > 1})
     header = ["policy", *(f"{len(tasks_of[t])} tasks" for t in chain)]
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out = [f"{steps} training steps for every set:", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for p in policies:
         out.append(f"| `{p}` | " + " | ".join(
-            f"{summary[('S', t)][p][0]:.1f} ({summary[('S', t)][p][2]})" if p in summary[("S", t)] else ""
-            for t in chain) + " |")
-    gaps = []
-    for t in chain:
-        pol = summary[("S", t)]
-        peers = {p: v[0] for p, v in pol.items() if is_peer(p)}
-        if ABLATION_BASE in pol and peers:
-            best = max(peers, key=peers.get)
-            gaps.append((len(tasks_of[t]), pol[ABLATION_BASE][0] - peers[best], best))
+            f"{at[t][p][0]:.1f} ({at[t][p][2]})" if p in at[t] else "" for t in chain) + " |")
+    gaps = [(len(tasks_of[t]), *m) for t in chain if (m := _margin(at[t]))]
     if gaps:
         out.append(f"| `{ABLATION_BASE}` minus the best peer run on the set | " + " | ".join(
             next((f"{g:+.1f} (`{b}`)" for n, g, b in gaps if n == len(tasks_of[t])), "") for t in chain) + " |")
@@ -549,7 +572,7 @@ def scaling_table(rows: list[dict], summary: dict) -> str:
     for p in policies:
         cells = []
         for t in chain:
-            runs = [r for r in rows if r["tier"] == "S" and r["tasks"] == t and r["policy"] == p]
+            runs = [r for r in rows if r["tier"] == "S" and r["tasks"] == t and r["policy"] == p and r["steps"] == steps]
             cells.append(f"{statistics.mean(r['per_task_success'][c] for r in runs for c in common):.1f}" if runs else "")
         out.append(f"| `{p}` | " + " | ".join(cells) + " |")
     out.append("")
@@ -559,6 +582,32 @@ def scaling_table(rows: list[dict], summary: dict) -> str:
         widened = gaps[-1][1] > gaps[0][1]
         out.append(f"Margin from {gaps[0][0]} to {gaps[-1][0]} tasks: {gaps[0][1]:+.1f} -> {gaps[-1][1]:+.1f} points "
                    f"({'widens' if widened else 'does not widen'} with the number of tasks).")
+    budgets = sorted({k[2] for k in summary if k[0] == "S" and k[1] in chain})
+    if len(budgets) > 1:
+        out += ["", f"`{ABLATION_BASE}` minus the best peer run on the same set at the same budget, by training "
+                "budget (cells: margin in points (best peer; training steps per task, seeds ours/peer)):", "",
+                "| training steps | " + " | ".join(header[1:]) + " |", "|" + "---|" * len(header)]
+        by_ratio: dict[float, list[tuple[int, int, float]]] = defaultdict(list)
+        for b in budgets:
+            cells = []
+            for t in chain:
+                pol = summary.get(("S", t, b), {})
+                m = _margin(pol)
+                if m is None:
+                    cells.append("")
+                    continue
+                n = len(tasks_of[t])
+                peer_seeds = pol[m[1]][2]
+                cells.append(f"{m[0]:+.1f} (`{m[1]}`; {b / n:.0f}/task, {pol[ABLATION_BASE][2]}/{peer_seeds} seeds)")
+                by_ratio[b / n].append((n, b, m[0]))
+            out.append(f"| {b} | " + " | ".join(cells) + " |")
+        for ratio, points in sorted(by_ratio.items()):
+            if len({n for n, _, _ in points}) > 1:
+                points.sort()
+                (n0, b0, g0), (n1, b1, g1) = points[0], points[-1]
+                out.append(f"\nAt equal updates per task ({ratio:.0f} steps per task: {n0} tasks at {b0} steps, "
+                           f"{n1} at {b1}) the margin goes {g0:+.1f} -> {g1:+.1f} points "
+                           f"({'widens' if g1 > g0 else 'does not widen'} with the number of tasks).")
     return "\n".join(out) + "\n"
 
 
@@ -580,7 +629,7 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
     seeds = defaultdict(set)
     for r in rows:
         if not r["policy"].startswith(ABLATION_PREFIX):
-            seeds[(r["tier"], r["tasks"], r["policy"])].add(r["seed"])
+            seeds[(r["tier"], r["tasks"], r["steps"], r["policy"])].add(r["seed"])
     if ("S", "mt10") not in sets:
         gaps.append("Tier S MT10")
     for group in ("medium", "hard"):
@@ -588,7 +637,7 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
             gaps.append(f"Tier S LeRobot `{group}` group")
     if ("V", "mt10") not in sets:
         gaps.append("Tier V (vision) MT10: no run yet (`benchmark_success.py --tier V`, module docstring)")
-    few = sorted(f"{p} on Tier {tier} {t}" for (tier, t, p), s in seeds.items() if len(s) < 3)
+    few = sorted(f"{p} on Tier {tier} {t} at {steps} steps" for (tier, t, steps, p), s in seeds.items() if len(s) < 3)
     if few:
         gaps.append("3 training seeds (only 1-2 for: " + ", ".join(few) + ")")
     if len(nested_chain(rows)[0]) < 3:
@@ -742,10 +791,10 @@ MetaWorld benchmarks' size class, no pretrained backbone.
     text = readme.read_text()
     if README_START in text and summary:
         lines = []
-        for (tier, tasks), pol in summary.items():
+        for (tier, tasks, steps), pol in summary.items():
             cells = ", ".join(f"`{p}` {m:.1f} % ({n} seed{'s' * (n > 1)})"
                               for p, (m, _, n) in sorted(pol.items(), key=lambda kv: -kv[1][0]))
-            lines.append(f"- Tier {tier} `{tasks}`, mean success over tasks: {cells}")
+            lines.append(f"- Tier {tier} `{tasks}` ({steps} steps), mean success over tasks: {cells}")
         block = README_START + "\n" + "\n".join(lines) + "\n(copied from BENCHMARKS.md by examples/benchmark_report.py)\n" + README_END
         text = re.sub(re.escape(README_START) + ".*?" + re.escape(README_END), lambda _: block, text, flags=re.S)
         readme.write_text(text)

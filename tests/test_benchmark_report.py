@@ -27,9 +27,9 @@ def _row(policy, seed, a, b):
 def test_success_table_means_spread_and_gap():
     rows = [_row("discrete", 1, 80, 60), _row("discrete", 2, 60, 40), _row("act", 1, 50, 30)]
     md, summary = success_tables(rows)
-    mean, spread, n = summary[("S", "reach-v3,push-v3")]["discrete"]
+    mean, spread, n = summary[("S", "reach-v3,push-v3", 10)]["discrete"]
     assert (mean, n) == (60.0, 2) and spread == "14.1"  # sd of (70, 50)
-    assert summary[("S", "reach-v3,push-v3")]["act"] == (40.0, "n/a (1 seed)", 1)
+    assert summary[("S", "reach-v3,push-v3", 10)]["act"] == (40.0, "n/a (1 seed)", 1)
     assert "| `discrete` | 70 | 50 | **60.0** | 14.1 | 1,2 |" in md
     assert "`discrete` minus the best peer (`act`): **+20.0 points** (meets" in md
     gaps = missing(rows, [])
@@ -133,6 +133,29 @@ def test_scaling_table_follows_the_margin_over_nested_task_sets():
     assert "+5.0 -> +0.0 points (does not widen" in md
     common = md[md.index("tasks every set shares"):]
     assert "| `discrete:x0` | 70.0 | 60.0 |" in common and "| `diffusion` | 65.0 | 50.0 |" in common
+
+
+def test_runs_of_different_lengths_are_separate_tables_and_equal_updates_per_task_are_compared():
+    one = lambda policy, mean, steps, seed=1: {  # noqa: E731
+        **_mt_row(policy, seed, 0, 0, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": mean},
+        "mean_success": mean, "steps": steps}
+    two = lambda policy, a, b, steps, seed=1: {**_mt_row(policy, seed, a, b, ""), "steps": steps}  # noqa: E731
+    rows = [one("discrete:x0", 70, 10), one("diffusion", 60, 10),  # 10 steps per task
+            two("discrete:x0", 40, 20, 10), two("diffusion", 40, 30, 10),  # 5 per task
+            two("discrete:x0", 90, 70, 20), two("discrete:x0", 70, 50, 20, seed=2), two("diffusion", 60, 40, 20)]
+    md, summary = success_tables(rows)
+    # the 20-step runs are their own table, never averaged with the 10-step ones
+    assert summary[("S", "reach-v3,push-v3", 10)]["discrete:x0"] == (30.0, "n/a (1 seed)", 1)
+    assert summary[("S", "reach-v3,push-v3", 20)]["discrete:x0"][0] == 70.0
+    assert md.index("(2 tasks, 10 steps)") < md.index("(2 tasks, 20 steps)")
+    scaling = scaling_table(rows, summary)
+    # the curve compares sets at the budget all of them share
+    assert scaling.startswith("10 training steps for every set:")
+    assert "| `discrete:x0` | 70.0 (1) | 30.0 (1) |" in scaling and "+10.0 -> -5.0 points (does not widen" in scaling
+    assert "| 20 |  | +20.0 (`diffusion`; 10/task, 2/1 seeds) |" in scaling
+    assert ("At equal updates per task (10 steps per task: 1 tasks at 10 steps, 2 at 20) the margin goes "
+            "+10.0 -> +20.0 points (widens") in scaling
+    assert any("discrete:x0 on Tier S reach-v3,push-v3 at 20 steps" in g for g in missing(rows, []))
 
 
 def test_scaling_table_ignores_a_larger_set_that_nests_nothing():
