@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
+import signal
 import socket
 import time
 import warnings
@@ -58,7 +60,16 @@ def _stats_latents() -> torch.Tensor:
     return torch.randn(GLOBAL_BATCH, 4, 8, generator=g) * torch.linspace(0.5, 3, 8) + torch.arange(8.0)
 
 
+def _register_stack_dump(rank: int, out_dir: str) -> None:
+    """On SIGUSR1, write every thread's Python stack to `<out_dir>/stacks_rank<rank>.txt` (the parent sends it to a
+    rank that does not exit, so the warning says where it hangs). faulthandler writes from the signal handler, so it
+    works while the rank is blocked in C code."""
+    stacks = open(os.path.join(out_dir, f"stacks_rank{rank}.txt"), "w")  # noqa: SIM115 (open for the process's life)
+    faulthandler.register(signal.SIGUSR1, file=stacks, all_threads=True)
+
+
 def _rank_main(rank: int, world: int, port: int, text_encoder: str, out_dir: str, kw: dict) -> None:
+    _register_stack_dump(rank, out_dir)
     # A bounded rendezvous: a rank that never arrives fails the run instead of blocking the other one forever.
     dist.init_process_group("gloo", init_method=f"tcp://127.0.0.1:{port}", rank=rank, world_size=world,
                             timeout=timedelta(seconds=120))
@@ -102,12 +113,26 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _run_ddp(text_encoder: str, tmp_path, deadline_s: float = 420.0, attempts: int = 2, **kw) -> dict:
-    """Runs `_rank_main` on 2 spawned ranks. Once (2026-12-14, fresh-clone CI) one spawned rank vanished before the
+def _stacks_of_live_ranks(ctx, out_dir) -> str:
+    """Asks each rank still alive for its threads' stacks (`_register_stack_dump`) and returns them."""
+    alive = [(rank, p) for rank, p in enumerate(ctx.processes) if p.is_alive()]
+    for _, p in alive:
+        os.kill(p.pid, signal.SIGUSR1)
+    time.sleep(2)
+    dumps = []
+    for rank, _ in alive:
+        path = out_dir / f"stacks_rank{rank}.txt"
+        dumps.append(f"--- rank {rank} ---\n" + (path.read_text() if path.exists() else "(no stack file)\n"))
+    return "".join(dumps)
+
+
+def _run_ddp(text_encoder: str, tmp_path, deadline_s: float = 420.0, attempts: int = 2, grace_s: float = 60.0,
+             rank_main=_rank_main, **kw) -> dict:
+    """Runs `rank_main` on 2 spawned ranks. Once (2026-12-14, fresh-clone CI) one spawned rank vanished before the
     rendezvous and the other waited forever; so each attempt has a deadline, and a rendezvous that fails (not a
     failed assertion inside a rank) is retried once on a fresh port, with a warning."""
     for attempt in range(1, attempts + 1):
-        ctx = mp.start_processes(_rank_main, args=(2, _free_port(), text_encoder, str(tmp_path), kw), nprocs=2,
+        ctx = mp.start_processes(rank_main, args=(2, _free_port(), text_encoder, str(tmp_path), kw), nprocs=2,
                                  start_method="spawn", join=False)
         start = time.monotonic()
         finished_at = None
@@ -116,10 +141,12 @@ def _run_ddp(text_encoder: str, tmp_path, deadline_s: float = 420.0, attempts: i
                 if (tmp_path / "ddp.pt").exists():
                     # Every collective is done and rank 0 wrote the results. In the full-suite fresh-clone CI of
                     # 2026-12-15 the ranks then never exited (twice, 420 s each; never seen alone): allow a grace
-                    # period, then kill them and check the results, which is what the test is about.
+                    # period, then kill them and check the results, which is what the test is about; the warning
+                    # carries the stacks of the ranks that are still alive, to find the hang.
                     finished_at = finished_at or time.monotonic()
-                    if time.monotonic() - finished_at > 60:
-                        warnings.warn("the DDP ranks wrote their results but did not exit within 60 s; killed")
+                    if time.monotonic() - finished_at > grace_s:
+                        warnings.warn(f"the DDP ranks wrote their results but did not exit within {grace_s:.0f} s; "
+                                      f"killed. Their stacks:\n{_stacks_of_live_ranks(ctx, tmp_path)}")
                         for p in ctx.processes:
                             if p.is_alive():
                                 p.kill()
@@ -138,6 +165,23 @@ def _run_ddp(text_encoder: str, tmp_path, deadline_s: float = 420.0, attempts: i
                 raise
             warnings.warn(f"DDP rendezvous failed ({type(e).__name__}: {str(e)[-300:]}); retrying on a fresh port")
     raise AssertionError("unreachable")
+
+
+def _lingering_rank_main(rank: int, world: int, port: int, text_encoder: str, out_dir: str, kw: dict) -> None:
+    """Writes its results like `_rank_main`, then does not exit (rank 1), as the ranks once did in CI."""
+    _register_stack_dump(rank, out_dir)
+    if rank == 0:
+        torch.save({"rank": 0}, os.path.join(out_dir, "ddp.pt"))
+        return
+    time.sleep(600)
+
+
+def test_a_rank_that_does_not_exit_is_killed_and_its_stack_reported(tmp_path):
+    with pytest.warns(UserWarning, match="did not exit within 1 s") as caught:
+        result = _run_ddp("unused", tmp_path, grace_s=1.0, rank_main=_lingering_rank_main)
+    assert result == {"rank": 0}
+    message = str(next(w.message for w in caught if "did not exit" in str(w.message)))
+    assert "--- rank 1 ---" in message and "_lingering_rank_main" in message and "rank 0 ---" not in message
 
 
 def test_ranks_stay_identical_through_both_stages(text_encoder_path, tmp_path):
