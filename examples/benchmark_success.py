@@ -11,6 +11,10 @@ Tier S (state + instruction, no images):
     python examples/benchmark_success.py --tier S --tasks mt10 --policies discrete,diffusion,act,multi_task_dit \
         --seeds 1,2,3 --steps 3000 --batch_size 64 --out outputs/bench/tier_s
 
+`--steps` is one budget for the whole set, so a bigger set gets fewer updates per task. Rows record their steps and
+the report keeps each budget apart; to compare nested sets at equal updates per task, run each set with steps
+proportional to its number of tasks into the same `--out` (e.g. 2 tasks `--steps 800`, 5 tasks 2000, MT10 4000).
+
 Policies and what each is given (all: the same dataset, steps, batch size, seed; 16-action chunks, 8 executed; one
 size class, that of the README's CPU flag set: transformer width 128, 4 heads, feed-forward 512, UNet [64,128,256].
 At LeRobot's default sizes ACT (40 M parameters) took 2 s and Multi-Task DiT 5 s per batch-64 step on this CPU,
