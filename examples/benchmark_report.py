@@ -176,7 +176,9 @@ def scaling_plot(rows: list[dict], summary: dict, path: Path) -> Path | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(5, 3.5))
+    equal = equal_update_margins(summary, chain, tasks_of)
+    fig, axes = plt.subplots(1, 2 if equal else 1, figsize=(10 if equal else 5, 3.5), squeeze=False)
+    ax = axes[0][0]
     n_tasks = {k: len(tasks_of[k[1]]) for k in sets}
     for p in sorted({p for k in sets for p in summary[k]}):
         xs = [n_tasks[k] for k in sets if p in summary[k]]
@@ -184,6 +186,17 @@ def scaling_plot(rows: list[dict], summary: dict, path: Path) -> Path | None:
     ax.set_xlabel(f"number of tasks ({steps} training steps each)")
     ax.set_ylabel("mean success %")
     ax.legend(fontsize=7)
+    if equal:
+        ax = axes[0][1]
+        fixed = [(n_tasks[k], m[0]) for k in sets if (m := _margin(summary[k]))]
+        ax.plot(*zip(*fixed), marker="o", label=f"{steps} steps for every set")
+        for ratio, points in equal.items():
+            ax.plot([n for n, _, _ in points], [g for _, _, g in points], marker="s", linestyle="--",
+                    label=f"{ratio:.0f} steps per task")
+        ax.axhline(10, color="grey", linewidth=0.8, linestyle=":")
+        ax.set_xlabel("number of tasks")
+        ax.set_ylabel(f"{ABLATION_BASE} minus best peer (points)")
+        ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -587,28 +600,31 @@ def scaling_table(rows: list[dict], summary: dict) -> str:
         out += ["", f"`{ABLATION_BASE}` minus the best peer run on the same set at the same budget, by training "
                 "budget (cells: margin in points (best peer; training steps per task, seeds ours/peer)):", "",
                 "| training steps | " + " | ".join(header[1:]) + " |", "|" + "---|" * len(header)]
-        by_ratio: dict[float, list[tuple[int, int, float]]] = defaultdict(list)
         for b in budgets:
             cells = []
             for t in chain:
                 pol = summary.get(("S", t, b), {})
                 m = _margin(pol)
-                if m is None:
-                    cells.append("")
-                    continue
-                n = len(tasks_of[t])
-                peer_seeds = pol[m[1]][2]
-                cells.append(f"{m[0]:+.1f} (`{m[1]}`; {b / n:.0f}/task, {pol[ABLATION_BASE][2]}/{peer_seeds} seeds)")
-                by_ratio[b / n].append((n, b, m[0]))
+                cells.append("" if m is None else f"{m[0]:+.1f} (`{m[1]}`; {b / len(tasks_of[t]):.0f}/task, "
+                             f"{pol[ABLATION_BASE][2]}/{pol[m[1]][2]} seeds)")
             out.append(f"| {b} | " + " | ".join(cells) + " |")
-        for ratio, points in sorted(by_ratio.items()):
-            if len({n for n, _, _ in points}) > 1:
-                points.sort()
-                (n0, b0, g0), (n1, b1, g1) = points[0], points[-1]
-                out.append(f"\nAt equal updates per task ({ratio:.0f} steps per task: {n0} tasks at {b0} steps, "
-                           f"{n1} at {b1}) the margin goes {g0:+.1f} -> {g1:+.1f} points "
-                           f"({'widens' if g1 > g0 else 'does not widen'} with the number of tasks).")
+        for ratio, points in equal_update_margins(summary, chain, tasks_of).items():
+            out.append(f"\nAt equal updates per task ({ratio:.0f} steps per task) the margin goes "
+                       + " -> ".join(f"{g:+.1f} ({n} tasks, {b} steps)" for n, b, g in points)
+                       + f" ({'widens' if points[-1][2] > points[0][2] else 'does not widen'} with the number of "
+                       "tasks).")
     return "\n".join(out) + "\n"
+
+
+def equal_update_margins(summary: dict, chain: list[str], tasks_of: dict[str, set]) -> dict[float, list[tuple]]:
+    """{steps per task: [(n tasks, steps, margin), ...] smallest set first} for every per-task budget at which at
+    least two nested sets were run (each set's steps proportional to its number of tasks)."""
+    by_ratio: dict[float, list[tuple]] = defaultdict(list)
+    for (tier, tasks, steps), pol in summary.items():
+        if tier == "S" and tasks in chain and (m := _margin(pol)):
+            by_ratio[steps / len(tasks_of[tasks])].append((len(tasks_of[tasks]), steps, m[0]))
+    return {ratio: sorted(points) for ratio, points in sorted(by_ratio.items())
+            if len({n for n, _, _ in points}) > 1}
 
 
 def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None = None) -> list[str]:

@@ -153,8 +153,8 @@ def test_runs_of_different_lengths_are_separate_tables_and_equal_updates_per_tas
     assert scaling.startswith("10 training steps for every set:")
     assert "| `discrete:x0` | 70.0 (1) | 30.0 (1) |" in scaling and "+10.0 -> -5.0 points (does not widen" in scaling
     assert "| 20 |  | +20.0 (`diffusion`; 10/task, 2/1 seeds) |" in scaling
-    assert ("At equal updates per task (10 steps per task: 1 tasks at 10 steps, 2 at 20) the margin goes "
-            "+10.0 -> +20.0 points (widens") in scaling
+    assert ("At equal updates per task (10 steps per task) the margin goes +10.0 (1 tasks, 10 steps) -> "
+            "+20.0 (2 tasks, 20 steps) (widens") in scaling
     assert any("discrete:x0 on Tier S reach-v3,push-v3 at 20 steps" in g for g in missing(rows, []))
 
 
