@@ -166,37 +166,40 @@ def success_plot(rows: list[dict], path: Path, tier: str = "S") -> Path | None:
 
 
 def scaling_plot(rows: list[dict], summary: dict, path: Path) -> Path | None:
-    chain, tasks_of = nested_chain(rows)
-    steps = chain_budget(rows, chain)
-    if steps is None:
+    """One row per chain of nested sets: success vs number of tasks at the chain's shared budget (left), and our
+    margin over the best peer at that budget and at equal updates per task (right)."""
+    chains, tasks_of = nested_chains(rows)
+    if not chains:
         return None
-    sets = [("S", t, steps) for t in chain]
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    equal = equal_update_margins(summary, chain, tasks_of)
-    fig, axes = plt.subplots(1, 2 if equal else 1, figsize=(10 if equal else 5, 3.5), squeeze=False)
-    ax = axes[0][0]
-    n_tasks = {k: len(tasks_of[k[1]]) for k in sets}
-    for p in sorted({p for k in sets for p in summary[k]}):
-        xs = [n_tasks[k] for k in sets if p in summary[k]]
-        ax.plot(xs, [summary[k][p][0] for k in sets if p in summary[k]], marker="o", label=p)
-    ax.set_xlabel(f"number of tasks ({steps} training steps each)")
-    ax.set_ylabel("mean success %")
-    ax.legend(fontsize=7)
-    if equal:
-        ax = axes[0][1]
-        fixed = [(n_tasks[k], m[0]) for k in sets if (m := _margin(summary[k]))]
-        ax.plot(*zip(*fixed), marker="o", label=f"{steps} steps for every set")
-        for ratio, points in equal.items():
-            ax.plot([n for n, _, _ in points], [g for _, _, g in points], marker="s", linestyle="--",
-                    label=f"{ratio:.0f} steps per task")
-        ax.axhline(10, color="grey", linewidth=0.8, linestyle=":")
-        ax.set_xlabel("number of tasks")
-        ax.set_ylabel(f"{ABLATION_BASE} minus best peer (points)")
-        ax.legend(fontsize=7)
+    fig, axes = plt.subplots(len(chains), 2, figsize=(10, 3.5 * len(chains)), squeeze=False)
+    for (left, right), chain in zip(axes, chains):
+        n_tasks = {t: len(tasks_of[t]) for t in chain}
+        steps = chain_budget(rows, chain)
+        fixed = []
+        if steps is not None:
+            at = {t: summary[("S", t, steps)] for t in chain}
+            for p in sorted({p for t in chain for p in at[t]}):
+                xs = [n_tasks[t] for t in chain if p in at[t]]
+                left.plot(xs, [at[t][p][0] for t in chain if p in at[t]], marker="o", label=p)
+            left.set_xlabel(f"number of tasks ({steps} training steps each)")
+            left.legend(fontsize=7)
+            fixed = [(n_tasks[t], m[0]) for t in chain if (m := _margin(at[t]))]
+        left.set_ylabel("mean success %")
+        left.set_title(f"sets nested in {chain[-1]}", fontsize=9)
+        if fixed:
+            right.plot(*zip(*fixed), marker="o", label=f"{steps} steps for every set")
+        for ratio, points in equal_update_margins(summary, chain, tasks_of).items():
+            right.plot([n for n, _, _ in points], [g for _, _, g in points], marker="s", linestyle="--",
+                       label=f"{ratio:.0f} steps per task")
+        right.axhline(10, color="grey", linewidth=0.8, linestyle=":")
+        right.set_xlabel("number of tasks")
+        right.set_ylabel(f"{ABLATION_BASE} minus best peer (points)")
+        right.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -524,18 +527,19 @@ def ablation_table(rows: list[dict]) -> str:
     return "\n".join(out) + "\n"
 
 
-def nested_chain(rows: list[dict]) -> tuple[list[str], dict[str, set]]:
-    """Tier S task sets nested in one another, smallest first (empty if none contains another), and each set's tasks.
+def nested_chains(rows: list[dict]) -> tuple[list[list[str]], dict[str, set]]:
+    """Chains of Tier S task sets nested in one another, each smallest set first, largest chain first; and each
+    set's tasks.
 
-    The largest set that contains another one tops the chain: a bigger set with no subset measured (LeRobot's
-    `medium` group beside MT10) is a table of its own, not a point on this curve."""
+    Each set that contains a measured subset and lies in no bigger such set tops one chain (MT10 over its 2- and
+    5-task subsets; LeRobot's `hard` group over a subset of it); a set with no subset measured (`medium`) is a
+    table of its own, not a point on any curve."""
     tasks_of = {r["tasks"]: set(r["per_task_success"]) for r in rows if r["tier"] == "S"}
     nesting = [t for t in tasks_of if any(tasks_of[u] < tasks_of[t] for u in tasks_of)]
-    if not nesting:
-        return [], tasks_of
-    largest = max(nesting, key=lambda t: len(tasks_of[t]))
-    chain = sorted((t for t in tasks_of if tasks_of[t] <= tasks_of[largest]), key=lambda t: len(tasks_of[t]))
-    return chain, tasks_of
+    tops = [t for t in nesting if not any(tasks_of[t] < tasks_of[u] for u in nesting)]
+    chains = [sorted((t for t in tasks_of if tasks_of[t] <= tasks_of[top]), key=lambda t: len(tasks_of[t]))
+              for top in sorted(tops, key=lambda t: -len(tasks_of[t]))]
+    return chains, tasks_of
 
 
 def chain_budget(rows: list[dict], chain: list[str]) -> int | None:
@@ -556,20 +560,55 @@ def _margin(pol: dict) -> tuple[float, str] | None:
 
 
 def scaling_table(rows: list[dict], summary: dict) -> str:
-    """Success vs number of tasks on nested Tier S task sets (each a subset of the largest) at one training budget,
-    and how our margin over the best peer measured on each set changes with it (the paper: MT-5 -> MT-12 widened it
-    from 25 to 32.5). Sets also trained at other budgets add a margin-per-budget table: at a fixed number of steps a
-    bigger set gets fewer updates per task, so equal updates per task (steps / tasks) separates the two effects."""
-    chain, tasks_of = nested_chain(rows)
-    if not chain:
+    """Success vs number of tasks on each chain of nested Tier S task sets at the one training budget the chain's
+    sets share, and how our margin over the best peer measured on each set changes with it (the paper: MT-5 -> MT-12
+    widened it from 25 to 32.5). Sets also trained at other budgets add a margin-per-budget table: at a fixed number
+    of steps a bigger set gets fewer updates per task, so equal updates per task (steps / tasks) separates the two
+    effects."""
+    chains, tasks_of = nested_chains(rows)
+    if not chains:
         return "Not measured yet: no Tier S task set contains another.\n"
+    sections = [_chain_section(rows, summary, chain, tasks_of) for chain in chains]
+    if len(chains) == 1:
+        return sections[0]
+    return "\n".join(f"### Sets nested in `{chain[-1]}`\n\n{md}" for chain, md in zip(chains, sections))
+
+
+def _chain_section(rows: list[dict], summary: dict, chain: list[str], tasks_of: dict[str, set]) -> str:
+    header = ["policy", *(f"{len(tasks_of[t])} tasks" for t in chain)]
     steps = chain_budget(rows, chain)
+    out = []
     if steps is None:
-        return "Not measured yet: the nested Tier S task sets share no training budget.\n"
+        out.append("These sets (" + "; ".join(f"{len(tasks_of[t])} = `{t}`" for t in chain)
+                   + ") share no training budget: margins per budget only.")
+    else:
+        out += _fixed_budget_tables(rows, summary, chain, tasks_of, steps, header)
+    budgets = sorted({k[2] for k in summary if k[0] == "S" and k[1] in chain})
+    if len(budgets) > 1:
+        out += ["", f"`{ABLATION_BASE}` minus the best peer run on the same set at the same budget, by training "
+                "budget (cells: margin in points (best peer; training steps per task, seeds ours/peer)):", "",
+                "| training steps | " + " | ".join(header[1:]) + " |", "|" + "---|" * len(header)]
+        for b in budgets:
+            cells = []
+            for t in chain:
+                pol = summary.get(("S", t, b), {})
+                m = _margin(pol)
+                cells.append("" if m is None else f"{m[0]:+.1f} (`{m[1]}`; {b / len(tasks_of[t]):.0f}/task, "
+                             f"{pol[ABLATION_BASE][2]}/{pol[m[1]][2]} seeds)")
+            out.append(f"| {b} | " + " | ".join(cells) + " |")
+        for ratio, points in equal_update_margins(summary, chain, tasks_of).items():
+            out.append(f"\nAt equal updates per task ({ratio:.0f} steps per task) the margin goes "
+                       + " -> ".join(f"{g:+.1f} ({n} tasks, {b} steps)" for n, b, g in points)
+                       + f" ({'widens' if points[-1][2] > points[0][2] else 'does not widen'} with the number of "
+                       "tasks).")
+    return "\n".join(out) + "\n"
+
+
+def _fixed_budget_tables(rows: list[dict], summary: dict, chain: list[str], tasks_of: dict[str, set], steps: int,
+                         header: list[str]) -> list[str]:
     at = {t: summary[("S", t, steps)] for t in chain}
     policies = sorted({p for t in chain for p in at[t] if not p.startswith(ABLATION_PREFIX)
                        and sum(p in at[u] for u in chain) > 1})
-    header = ["policy", *(f"{len(tasks_of[t])} tasks" for t in chain)]
     out = [f"{steps} training steps for every set:", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for p in policies:
         out.append(f"| `{p}` | " + " | ".join(
@@ -595,25 +634,7 @@ def scaling_table(rows: list[dict], summary: dict) -> str:
         widened = gaps[-1][1] > gaps[0][1]
         out.append(f"Margin from {gaps[0][0]} to {gaps[-1][0]} tasks: {gaps[0][1]:+.1f} -> {gaps[-1][1]:+.1f} points "
                    f"({'widens' if widened else 'does not widen'} with the number of tasks).")
-    budgets = sorted({k[2] for k in summary if k[0] == "S" and k[1] in chain})
-    if len(budgets) > 1:
-        out += ["", f"`{ABLATION_BASE}` minus the best peer run on the same set at the same budget, by training "
-                "budget (cells: margin in points (best peer; training steps per task, seeds ours/peer)):", "",
-                "| training steps | " + " | ".join(header[1:]) + " |", "|" + "---|" * len(header)]
-        for b in budgets:
-            cells = []
-            for t in chain:
-                pol = summary.get(("S", t, b), {})
-                m = _margin(pol)
-                cells.append("" if m is None else f"{m[0]:+.1f} (`{m[1]}`; {b / len(tasks_of[t]):.0f}/task, "
-                             f"{pol[ABLATION_BASE][2]}/{pol[m[1]][2]} seeds)")
-            out.append(f"| {b} | " + " | ".join(cells) + " |")
-        for ratio, points in equal_update_margins(summary, chain, tasks_of).items():
-            out.append(f"\nAt equal updates per task ({ratio:.0f} steps per task) the margin goes "
-                       + " -> ".join(f"{g:+.1f} ({n} tasks, {b} steps)" for n, b, g in points)
-                       + f" ({'widens' if points[-1][2] > points[0][2] else 'does not widen'} with the number of "
-                       "tasks).")
-    return "\n".join(out) + "\n"
+    return out
 
 
 def equal_update_margins(summary: dict, chain: list[str], tasks_of: dict[str, set]) -> dict[float, list[tuple]]:
@@ -656,7 +677,7 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
     few = sorted(f"{p} on Tier {tier} {t} at {steps} steps" for (tier, t, steps, p), s in seeds.items() if len(s) < 3)
     if few:
         gaps.append("3 training seeds (only 1-2 for: " + ", ".join(few) + ")")
-    if len(nested_chain(rows)[0]) < 3:
+    if not any(len(chain) >= 3 for chain in nested_chains(rows)[0]):
         gaps.append("nested task sets for success vs number of tasks (2 -> 5 -> 10)")
     base, _, by_setting = ablation_settings(rows)
     if not base:

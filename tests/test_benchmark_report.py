@@ -158,6 +158,25 @@ def test_runs_of_different_lengths_are_separate_tables_and_equal_updates_per_tas
     assert any("discrete:x0 on Tier S reach-v3,push-v3 at 20 steps" in g for g in missing(rows, []))
 
 
+def test_each_set_that_tops_a_nesting_is_its_own_chain_even_without_a_shared_budget():
+    hard = ("assembly-v3", "hand-insert-v3", "pick-out-of-hole-v3", "pick-place-v3")
+    def run(policy, tasks, mean, steps):
+        return {**_mt_row(policy, 1, 0, 0, ""), "tasks": ",".join(tasks), "steps": steps, "mean_success": mean,
+                "per_task_success": {t: mean for t in tasks}}
+    rows = [run("discrete:x0", ("reach-v3",), 70, 10), run("diffusion", ("reach-v3",), 65, 10),
+            _mt_row("discrete:x0", 1, 60, 40, ""), _mt_row("diffusion", 1, 50, 50, ""),
+            run("discrete:x0", hard[:2], 50, 10), run("diffusion", hard[:2], 20, 10),  # 5 steps per task
+            run("discrete:x0", hard, 40, 20), run("diffusion", hard, 20, 20)]  # 5 steps per task
+    md = scaling_table(rows, success_tables(rows)[1])
+    # the bigger chain first
+    hard_md, mt_md = md.split("### Sets nested in `reach-v3,push-v3`")
+    assert hard_md.startswith("### Sets nested in `assembly-v3,hand-insert-v3,pick-out-of-hole-v3,pick-place-v3`")
+    assert "| +5.0 (`diffusion`) | +0.0 (`diffusion`) |" in mt_md and "assembly" not in mt_md
+    assert "share no training budget" in hard_md and "2 = `assembly-v3,hand-insert-v3`" in hard_md
+    assert ("At equal updates per task (5 steps per task) the margin goes +30.0 (2 tasks, 10 steps) -> "
+            "+20.0 (4 tasks, 20 steps) (does not widen") in hard_md
+
+
 def test_scaling_table_ignores_a_larger_set_that_nests_nothing():
     nested = [_mt_row("discrete:x0", 1, 60, 40, ""),
               {**_mt_row("discrete:x0", 1, 60, 40, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": 70},
