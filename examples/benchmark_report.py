@@ -110,12 +110,10 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
                      ",".join(str(r["seed"]) for r in runs), f"{statistics.mean(r['train_s'] for r in runs):.0f}",
                      f"{statistics.mean(r['eval_s'] for r in runs):.0f}", note]
             out.append("| " + " | ".join(cells) + " |")
-        peers = {p: v for p, v in summary[key].items() if is_peer(p)}
-        if peers:
-            best = max(peers, key=lambda p: peers[p][0])
+        if any(is_peer(p) for p in summary[key]):
             out.append("")
             for ours in (p for p in summary[key] if not is_peer(p)):
-                gap = summary[key][ours][0] - peers[best][0]
+                gap, best = _margin(summary[key], ours)
                 target = "meets" if gap >= 10 else "misses"
                 out.append(f"`{ours}` minus the best peer (`{best}`): **{gap:+.1f} points** ({target} the "
                            "+10-point target).")
@@ -199,7 +197,8 @@ def scaling_plot(rows: list[dict], summary: dict, path: Path) -> Path | None:
         right.axhline(10, color="grey", linewidth=0.8, linestyle=":")
         right.set_xlabel("number of tasks")
         right.set_ylabel(f"{ABLATION_BASE} minus best peer (points)")
-        right.legend(fontsize=7)
+        if right.get_legend_handles_labels()[0]:  # a chain with one policy's rows so far has no margin to plot
+            right.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -550,13 +549,14 @@ def chain_budget(rows: list[dict], chain: list[str]) -> int | None:
     return min(common) if common else None
 
 
-def _margin(pol: dict) -> tuple[float, str] | None:
-    """`ABLATION_BASE`'s mean minus the best peer's on one (set, budget), and that peer; None if either is missing."""
+def _margin(pol: dict, ours: str = ABLATION_BASE) -> tuple[float, str] | None:
+    """`ours`'s mean minus the best peer's on one (set, budget) (`pol`: policy -> (mean, ...)), and that peer; None
+    if either is missing."""
     peers = {p: v[0] for p, v in pol.items() if is_peer(p)}
-    if ABLATION_BASE not in pol or not peers:
+    if ours not in pol or not peers:
         return None
     best = max(peers, key=peers.get)
-    return pol[ABLATION_BASE][0] - peers[best], best
+    return pol[ours][0] - peers[best], best
 
 
 def scaling_table(rows: list[dict], summary: dict) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import faulthandler
+import gc
 import os
 import signal
 import socket
@@ -104,6 +105,13 @@ def _rank_main(rank: int, world: int, port: int, text_encoder: str, out_dir: str
             os.path.join(out_dir, "ddp.pt.tmp"),
         )
         os.replace(os.path.join(out_dir, "ddp.pt.tmp"), os.path.join(out_dir, "ddp.pt"))
+    # In the CI of 2026-12-15 rank 1 hung after this function returned, while its locals (the DDP reducer, which
+    # holds the gloo group) were freed after the group was destroyed and rank 0 (the rendezvous store's host) had
+    # gone. So free DDP while both ranks are still in the group, and leave it together.
+    dist.barrier()
+    del ddp
+    gc.collect()
+    dist.barrier()
     dist.destroy_process_group()
 
 
