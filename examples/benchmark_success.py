@@ -177,9 +177,29 @@ def codebook_stats(run_dir: Path) -> dict:
             "perplexity": round(h["perplexity"], 1), "stage1_l1": float(l1[-1]) if l1 else None}
 
 
+def run_folder(out: Path, tasks: str, name: str, steps: int, seed: int) -> Path:
+    """Where one run's training, evaluation and logs live. The budget is part of it: a set trained at two budgets
+    (equal updates per task) keeps both runs."""
+    return out / tasks.replace(",", "+") / name / f"{steps}steps" / f"seed{seed}"
+
+
+def row_run_folder(out: Path, row: dict) -> Path | None:
+    """The run folder of a results.jsonl row: `run_folder`, or the folder of the layout before the budget was part
+    of it (`<tasks>/<name>/seed<N>`) when its train_done.json records the row's own training command (a later run
+    of the same set, name and seed at another budget reused that folder). None when neither holds this run."""
+    folder = run_folder(out, row["tasks"], row["policy"], row["steps"], row["seed"])
+    if folder.is_dir():
+        return folder
+    legacy = out / row["tasks"].replace(",", "+") / row["policy"] / f"seed{row['seed']}"
+    marker = legacy / "train_done.json"
+    if marker.exists() and json.loads(marker.read_text())["train_cmd"] == row["train_cmd"]:
+        return legacy
+    return None
+
+
 def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_dir: Path, extra: list[str],
             name: str) -> dict:
-    run_dir = args.out / tasks.replace(",", "+") / name / f"seed{seed}"
+    run_dir = run_folder(args.out, tasks, name, args.steps, seed)
     train_dir, eval_dir = run_dir / "train", run_dir / "eval"
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": str(args.threads),
            "MKL_NUM_THREADS": str(args.threads)}
@@ -238,15 +258,24 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
 
 def rescore(results: Path) -> None:
     rows = [json.loads(line) for line in results.read_text().splitlines() if line.strip()]
+    kept = []
     for r in rows:
-        run_dir = results.parent / r["tasks"].replace(",", "+") / r["policy"] / f"seed{r['seed']}"
+        run_dir = row_run_folder(results.parent, r)
+        if run_dir is None:  # never score a row from another run's evaluation
+            kept.append(f"{r['tasks']} {r['policy']} seed {r['seed']} {r['steps']} steps")
+            continue
         r["per_task_success"] = per_task_success(json.loads((run_dir / "eval" / "eval_info.json").read_text()),
                                                  r["tasks"])
         r["mean_success"] = sum(r["per_task_success"].values()) / len(r["per_task_success"])
         if r["policy"].startswith("discrete"):
             r.update(codebook_stats(run_dir))
-    results.write_text("".join(json.dumps(r) + "\n" for r in rows))
-    print(f"rescored {len(rows)} rows of {results}")
+    tmp = results.with_suffix(".tmp")
+    tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    tmp.replace(results)
+    print(f"rescored {len(rows) - len(kept)} rows of {results}")
+    if kept:
+        print(f"left as they were ({len(kept)}; their run folder is gone or holds another run):\n  "
+              + "\n  ".join(kept))
 
 
 def main() -> None:

@@ -64,3 +64,45 @@ def test_a_run_whose_evaluation_failed_is_evaluated_again_without_training_again
     assert row["train_s"] == 12.0 and row["eval_s"] == 3.0 and row["mean_success"] == 50.0
     benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), ["--policy.chunk_size=8"], "act")
     assert calls[-2:] == ["lerobot-train", "lerobot-eval"]  # other flags: trained anew
+
+
+def test_a_set_run_at_two_budgets_keeps_both_runs_and_rescoring_reads_each_rows_own(tmp_path, monkeypatch, capsys):
+    def fake_run_logged(cmd, log, env):
+        out = Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
+        if cmd[0] == "lerobot-train":
+            (out / "checkpoints" / "last" / "pretrained_model").mkdir(parents=True)
+            return 12.0
+        longer = "/60steps/" in next(a for a in cmd if a.startswith("--policy.path="))
+        out.mkdir(parents=True)
+        (out / "eval_info.json").write_text(json.dumps({"per_task": [
+            {"task_group": "reach-v3", "task_id": 0, "metrics": {"successes": [True, longer]}}]}))
+        return 3.0
+
+    monkeypatch.setattr(benchmark_success, "run_logged", fake_run_logged)
+    rows = []
+    for steps in (30, 60):
+        args = argparse.Namespace(out=tmp_path, steps=steps, tier="S", image_size=64, batch_size=8, eval_episodes=2,
+                                  threads=1, jobs=1)
+        rows.append(benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), [], "act"))
+    assert [r["mean_success"] for r in rows] == [50.0, 100.0]
+    assert (tmp_path / "reach-v3/act/30steps/seed1/eval/eval_info.json").exists()  # not replaced by the 60-step run
+    # Rows of the layout before the budget was in the folder name: scored from it only when its train_done.json
+    # records the row's own training command.
+    legacy = []
+    for seed, recorded in ((2, "same"), (3, "another")):
+        folder = tmp_path / "reach-v3/act" / f"seed{seed}"
+        (folder / "eval").mkdir(parents=True)
+        (folder / "eval/eval_info.json").write_text(json.dumps({"per_task": [
+            {"task_group": "reach-v3", "task_id": 0, "metrics": {"successes": [False, False]}}]}))
+        row = {**rows[0], "seed": seed, "train_cmd": f"lerobot-train --seed={seed}", "mean_success": 50.0}
+        (folder / "train_done.json").write_text(json.dumps(
+            {"train_cmd": row["train_cmd"] if recorded == "same" else "lerobot-train --steps=999"}))
+        legacy.append(row)
+    for r in rows:
+        r["mean_success"] = -1.0  # rescoring must recompute these from each row's own folder
+    results = tmp_path / "results.jsonl"
+    results.write_text("".join(json.dumps(r) + "\n" for r in rows + legacy))
+    benchmark_success.rescore(results)
+    after = [json.loads(line) for line in results.read_text().splitlines()]
+    assert [r["mean_success"] for r in after] == [50.0, 100.0, 0.0, 50.0]
+    assert "reach-v3 act seed 3 30 steps" in capsys.readouterr().out  # its folder holds another run: left as it was
