@@ -378,8 +378,13 @@ def composition_table(path: Path) -> str:
         return "Not measured yet: `examples/skill_composition.sh`.\n"
     d = json.loads(path.read_text())
     rows = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
+    # The row whose run folder held the checkpoint: benchmark_success.run_folder, or in the layout before the budget
+    # was part of it (a later budget reused the folder), the last such run finished before this measurement.
     own = [r for r in rows if r["tasks"] == "mt10" and d["checkpoint"].startswith(
-        f"outputs/bench/tier_s/mt10/{r['policy']}/seed{r['seed']}/")]
+        f"outputs/bench/tier_s/mt10/{r['policy']}/{r['steps']}steps/seed{r['seed']}/")]
+    own = own or sorted((r for r in rows if r["tasks"] == "mt10" and r["date"] <= d["date"] and d["checkpoint"]
+                         .startswith(f"outputs/bench/tier_s/mt10/{r['policy']}/seed{r['seed']}/")),
+                        key=lambda r: r["date"])[-1:]
     out = [f"Instruction \"{d['instruction']}\" (never seen in training), checkpoint `{d['checkpoint']}`, "
            "10 episodes per scene, eval seed 1000:\n", "| scene | success of the scene's own task | with its own "
            "instruction (same checkpoint, Tier S table) |", "|---|---|---|"]

@@ -1,5 +1,6 @@
 """The benchmark report turns measured JSON lines into tables without inventing or dropping numbers."""
 
+import json
 import sys
 from pathlib import Path
 
@@ -7,6 +8,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 
 from benchmark_report import (  # noqa: E402
     ablation_table,
+    composition_table,
     embodiment_table,
     missing,
     profile_table,
@@ -257,3 +259,29 @@ def test_speed_floors_are_derived_from_the_measured_row():
     assert "at most 160 ms and 3x ACT at most 96 ms" in md and "takes 100 ms of the paper-size chunk" in md
     older = {k: v for k, v in ours.items() if k != "denoiser_once_per_chunk_params_M"}
     assert "GB per chunk" not in "\n".join(speed_floors(older, ddpm, act))  # rows of older runs: no floor line
+
+
+def test_skill_composition_compares_with_the_row_of_the_run_that_held_the_checkpoint(tmp_path, monkeypatch):
+    import benchmark_report
+
+    def mt10(steps, date, drawer):
+        return {**_row("discrete:x0", 1, 0, 0), "tasks": "mt10", "steps": steps, "date": date,
+                "per_task_success": {"drawer-open-v3": drawer}}
+
+    results = tmp_path / "results"
+    results.mkdir()
+    # The same set, name and seed at 2000 steps, then 4000 (which, in the layout before the budget was part of the
+    # run folder, reused its folder); a 3000-step run in the new layout.
+    (results / "success_0.jsonl").write_text("".join(json.dumps(r) + "\n" for r in (
+        mt10(2000, "2026-12-14 12:00 UTC", 90.0), mt10(4000, "2026-12-15 17:00 UTC", 50.0),
+        mt10(3000, "2026-12-15 18:00 UTC", 20.0))))
+    monkeypatch.setattr(benchmark_report, "RESULTS", results)
+    composition = tmp_path / "composition.json"
+    for checkpoint, date, own in (
+            ("outputs/bench/tier_s/mt10/discrete:x0/seed1/train/checkpoints/last", "2026-12-14 17:29 UTC", "90 %"),
+            ("outputs/bench/tier_s/mt10/discrete:x0/seed1/train/checkpoints/last", "2026-12-15 17:30 UTC", "50 %"),
+            ("outputs/bench/tier_s/mt10/discrete:x0/3000steps/seed1/train/checkpoints/last", "2026-12-16 00:00 UTC",
+             "20 %")):
+        composition.write_text(json.dumps({"instruction": "i", "checkpoint": checkpoint, "date": date,
+                                           "success": {"drawer-open-v3": 70.0}}))
+        assert f"| drawer-open-v3 | 70 % | {own} |" in composition_table(composition)
