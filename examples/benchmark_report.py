@@ -373,25 +373,72 @@ def probe_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def composition_table(path: Path) -> str:
+def _row_of_checkpoint(rows: list[dict], checkpoint: str, measured: str) -> dict | None:
+    """The success row of the run whose folder held `checkpoint` when it was measured (`measured`: "%Y-%m-%d %H:%M
+    UTC"): its benchmark_success.run_folder, or in the layout before the budget was part of it (a later budget
+    reused the folder) the last such run finished by then. None when no row's run folder holds it."""
+    def folder(r: dict) -> str:
+        return f"outputs/bench/tier_{r['tier'].lower()}/{r['tasks'].replace(',', '+')}/{r['policy']}/"
+
+    own = [r for r in rows if checkpoint.startswith(folder(r) + f"{r['steps']}steps/seed{r['seed']}/")]
+    own = own or sorted((r for r in rows if r["date"] <= measured
+                         and checkpoint.startswith(folder(r) + f"seed{r['seed']}/")), key=lambda r: r["date"])[-1:]
+    return own[0] if own else None
+
+
+def composition_table(path: Path, success_rows: list[dict]) -> str:
     if not path.exists():
         return "Not measured yet: `examples/skill_composition.sh`.\n"
     d = json.loads(path.read_text())
-    rows = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
-    # The row whose run folder held the checkpoint: benchmark_success.run_folder, or in the layout before the budget
-    # was part of it (a later budget reused the folder), the last such run finished before this measurement.
-    own = [r for r in rows if r["tasks"] == "mt10" and d["checkpoint"].startswith(
-        f"outputs/bench/tier_s/mt10/{r['policy']}/{r['steps']}steps/seed{r['seed']}/")]
-    own = own or sorted((r for r in rows if r["tasks"] == "mt10" and r["date"] <= d["date"] and d["checkpoint"]
-                         .startswith(f"outputs/bench/tier_s/mt10/{r['policy']}/seed{r['seed']}/")),
-                        key=lambda r: r["date"])[-1:]
+    row = _row_of_checkpoint(success_rows, d["checkpoint"], d["date"])
     out = [f"Instruction \"{d['instruction']}\" (never seen in training), checkpoint `{d['checkpoint']}`, "
            "10 episodes per scene, eval seed 1000:\n", "| scene | success of the scene's own task | with its own "
            "instruction (same checkpoint, Tier S table) |", "|---|---|---|"]
     for task, v in d["success"].items():
-        ref = f"{own[0]['per_task_success'][task]:.0f} %" if own and task in own[0]["per_task_success"] else "n/a"
+        ref = f"{row['per_task_success'][task]:.0f} %" if row and task in row["per_task_success"] else "n/a"
         out.append(f"| {task} | {v:.0f} % | {ref} |")
     out.append(f"\n{d['date']}: `{d.get('command', 'examples/skill_composition.sh')}`; the env scores only the scene's own task, so \"did both\" cannot be observed.\n")
+    return "\n".join(out)
+
+
+def error_table(rows: list[dict], success_rows: list[dict]) -> str:
+    """Per task, the runs' success beside where their actions go wrong (examples/error_per_task.py), averaged over
+    the measured seeds of each (task set, policy, budget)."""
+    if not rows:
+        return ("Not measured yet: `python examples/error_per_task.py --policy_path <run>/checkpoints/last/"
+                "pretrained_model --tasks <set> --dataset_root <its dataset> --out examples/results/error_per_task.jsonl`.\n")
+    groups: dict[tuple, list[tuple[dict, dict]]] = defaultdict(list)
+    for r in rows:
+        run = _row_of_checkpoint(success_rows, r["checkpoint"], r["date"])
+        if run is not None:
+            groups[(run["tier"], run["tasks"], run["policy"], run["steps"])].append((r, run))
+    out = ["Each run's training frames (every n-th), L1 in normalized action units over the chunk's real steps: "
+           "stage-1 L1 = the VQ-VAE reconstructing the demonstrated chunk from its own codes (per action dimension "
+           "x, y, z, gripper), the floor of what the policy can do; policy L1 = DDIM-sampled latents snapped to codes "
+           "and decoded; codes equal = how often the snapped codes are the encoder's codes of the demonstration. "
+           "Success: the same runs' rows in the success tables. Tasks in order of stage-1 L1, worst first.", ""]
+    recon_all, success_all = [], []
+    for (tier, tasks, policy, steps), pairs in sorted(groups.items()):
+        seeds = ",".join(str(run["seed"]) for _, run in sorted(pairs, key=lambda p: p[1]["seed"]))
+        out += [f"Tier {tier} `{tasks}`, {steps} steps, `{policy}`, seeds {seeds}:", "",
+                "| task | success % | stage-1 L1 | stage-1 L1 per dim (x, y, z, gripper) | policy L1 | codes equal |",
+                "|---|---|---|---|---|---|"]
+        task_names = sorted(pairs[0][0]["per_task"], key=lambda t: -statistics.mean(
+            r["per_task"][t]["recon_l1"] for r, _ in pairs))
+        for task in task_names:
+            def mean(key: str) -> float:
+                return statistics.mean(r["per_task"][task][key] for r, _ in pairs)
+            success = statistics.mean(run["per_task_success"][task] for _, run in pairs)
+            dims = [statistics.mean(d) for d in zip(*(r["per_task"][task]["recon_l1_per_dim"] for r, _ in pairs))]
+            recon_all.append(mean("recon_l1"))
+            success_all.append(success)
+            out.append(f"| {task} | {success:.0f} | {mean('recon_l1'):.3f} | {', '.join(f'{v:.2f}' for v in dims)} | "
+                       f"{mean('policy_l1'):.3f} | {100 * mean('code_agreement'):.0f} % |")
+        out.append("")
+    if len(recon_all) > 2:
+        out.append(f"Over these {len(recon_all)} (set, task) cells, Spearman's rank correlation of stage-1 L1 with "
+                   f"success: **{statistics.correlation(recon_all, success_all, method='ranked'):+.2f}**.\n")
+    out.append("Commands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")
     return "\n".join(out)
 
 
@@ -807,12 +854,15 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 ## Stage-2 objective probe (Tier S MT10 `discrete` seed-1 checkpoint, cached latents, 1 in 10 frames held out)
 
 {probe_table(_load(RESULTS / "stage2_probe.jsonl"))}
+## Where our actions go wrong, per task (stage 1 vs stage 2)
+
+{error_table(_load(RESULTS / "error_per_task.jsonl"), all_rows)}
 ## Latent space (Tier S, MT10 models; issue 5)
 
 {latent_table(args.latents)}
 ## Skill composition (paper §Skill Composition)
 
-{composition_table(RESULTS / "skill_composition.json")}
+{composition_table(RESULTS / "skill_composition.json", all_rows)}
 ## Franka and bimanual embodiments in simulation (issue 6)
 
 Scripted-expert demonstrations (20 successful episodes per task; the expert row is its success over every episode

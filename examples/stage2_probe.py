@@ -20,13 +20,26 @@ import numpy as np
 import torch
 
 
-def main() -> None:
+def load_run(policy_path: str, dataset_repo_id: str, dataset_root: str):
+    """A trained checkpoint in eval mode, its preprocessor, its config and the dataset with the checkpoint's
+    action-chunk timestamps: (policy, preprocessor, config, dataset)."""
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.datasets.factory import resolve_delta_timestamps
     from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
     from lerobot.policies.factory import make_pre_post_processors
 
     from lerobot_discrete_policy import DiscretePolicy
+
+    cfg = PreTrainedConfig.from_pretrained(policy_path)
+    cfg.pretrained_path = policy_path
+    meta = LeRobotDatasetMetadata(dataset_repo_id, root=dataset_root)
+    ds = LeRobotDataset(dataset_repo_id, root=dataset_root, delta_timestamps=resolve_delta_timestamps(cfg, meta))
+    policy = DiscretePolicy.from_pretrained(policy_path, config=cfg).eval()
+    pre, _ = make_pre_post_processors(cfg, pretrained_path=policy_path)
+    return policy, pre, cfg, ds
+
+
+def main() -> None:
     from lerobot_discrete_policy.latent_diffusion import LatentDiffusion
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -43,13 +56,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.manual_seed(0)
 
-    cfg = PreTrainedConfig.from_pretrained(args.policy_path)
-    cfg.pretrained_path = args.policy_path
-    meta = LeRobotDatasetMetadata(args.dataset_repo_id, root=args.dataset_root)
-    ds = LeRobotDataset(args.dataset_repo_id, root=args.dataset_root,
-                        delta_timestamps=resolve_delta_timestamps(cfg, meta))
-    policy = DiscretePolicy.from_pretrained(args.policy_path, config=cfg).eval()
-    pre, _ = make_pre_post_processors(cfg, pretrained_path=args.policy_path)
+    policy, pre, cfg, ds = load_run(args.policy_path, args.dataset_repo_id, args.dataset_root)
     cond, z, codes, actions, tokens = [], [], [], [], []
     frames = np.arange(0, len(ds), args.every)
     with torch.no_grad():

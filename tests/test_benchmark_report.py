@@ -10,6 +10,7 @@ from benchmark_report import (  # noqa: E402
     ablation_table,
     composition_table,
     embodiment_table,
+    error_table,
     missing,
     profile_table,
     scaling_table,
@@ -261,21 +262,15 @@ def test_speed_floors_are_derived_from_the_measured_row():
     assert "GB per chunk" not in "\n".join(speed_floors(older, ddpm, act))  # rows of older runs: no floor line
 
 
-def test_skill_composition_compares_with_the_row_of_the_run_that_held_the_checkpoint(tmp_path, monkeypatch):
-    import benchmark_report
-
+def test_skill_composition_compares_with_the_row_of_the_run_that_held_the_checkpoint(tmp_path):
     def mt10(steps, date, drawer):
         return {**_row("discrete:x0", 1, 0, 0), "tasks": "mt10", "steps": steps, "date": date,
                 "per_task_success": {"drawer-open-v3": drawer}}
 
-    results = tmp_path / "results"
-    results.mkdir()
     # The same set, name and seed at 2000 steps, then 4000 (which, in the layout before the budget was part of the
     # run folder, reused its folder); a 3000-step run in the new layout.
-    (results / "success_0.jsonl").write_text("".join(json.dumps(r) + "\n" for r in (
-        mt10(2000, "2026-12-14 12:00 UTC", 90.0), mt10(4000, "2026-12-15 17:00 UTC", 50.0),
-        mt10(3000, "2026-12-15 18:00 UTC", 20.0))))
-    monkeypatch.setattr(benchmark_report, "RESULTS", results)
+    rows = [mt10(2000, "2026-12-14 12:00 UTC", 90.0), mt10(4000, "2026-12-15 17:00 UTC", 50.0),
+            mt10(3000, "2026-12-15 18:00 UTC", 20.0)]
     composition = tmp_path / "composition.json"
     for checkpoint, date, own in (
             ("outputs/bench/tier_s/mt10/discrete:x0/seed1/train/checkpoints/last", "2026-12-14 17:29 UTC", "90 %"),
@@ -284,4 +279,24 @@ def test_skill_composition_compares_with_the_row_of_the_run_that_held_the_checkp
              "20 %")):
         composition.write_text(json.dumps({"instruction": "i", "checkpoint": checkpoint, "date": date,
                                            "success": {"drawer-open-v3": 70.0}}))
-        assert f"| drawer-open-v3 | 70 % | {own} |" in composition_table(composition)
+        assert f"| drawer-open-v3 | 70 % | {own} |" in composition_table(composition, rows)
+
+
+def test_error_table_puts_each_tasks_errors_beside_the_success_of_the_same_runs():
+    success = [{**_row("discrete:x0", seed, a, b), "date": "2026-12-15 10:00 UTC"}
+               for seed, a, b in ((1, 80, 0), (2, 60, 10))]
+
+    def measured(seed, recon_reach, recon_push):
+        return {"checkpoint": f"outputs/bench/tier_s/reach-v3+push-v3/discrete:x0/10steps/seed{seed}/train/x",
+                "date": "2026-12-15 11:00 UTC", "command": f"python examples/error_per_task.py {seed}",
+                "per_task": {t: {"frames": 5, "recon_l1": r, "policy_l1": 2 * r, "code_agreement": 0.5,
+                                 "recon_l1_per_dim": [r, r, r, 0.0]}
+                             for t, r in (("reach-v3", recon_reach), ("push-v3", recon_push))}}
+
+    md = error_table([measured(1, 0.1, 0.3), measured(2, 0.2, 0.5)], success)
+    assert "Tier S `reach-v3,push-v3`, 10 steps, `discrete:x0`, seeds 1,2:" in md
+    lines = [line for line in md.splitlines() if line.startswith("| push-v3") or line.startswith("| reach-v3")]
+    assert lines == ["| push-v3 | 5 | 0.400 | 0.40, 0.40, 0.40, 0.00 | 0.800 | 50 % |",  # worst stage-1 L1 first
+                     "| reach-v3 | 70 | 0.150 | 0.15, 0.15, 0.15, 0.00 | 0.300 | 50 % |"]
+    assert "rank correlation" not in md  # two cells are too few to rank
+    assert "Not measured yet" in error_table([], success)

@@ -106,3 +106,14 @@ def test_a_set_run_at_two_budgets_keeps_both_runs_and_rescoring_reads_each_rows_
     after = [json.loads(line) for line in results.read_text().splitlines()]
     assert [r["mean_success"] for r in after] == [50.0, 100.0, 0.0, 50.0]
     assert "reach-v3 act seed 3 30 steps" in capsys.readouterr().out  # its folder holds another run: left as it was
+
+
+def test_chunk_l1_leaves_the_padded_steps_out():
+    import torch
+    from error_per_task import chunk_l1
+
+    target = torch.zeros(2, 4, 2)
+    pred = torch.tensor([[[1.0, 3.0]] * 4, [[2.0, 2.0]] * 2 + [[100.0, 100.0]] * 2])
+    is_pad = torch.tensor([[False] * 4, [False, False, True, True]])
+    per_sample, per_dim = chunk_l1(pred, target, is_pad)
+    assert per_sample.tolist() == [2.0, 2.0] and per_dim.tolist() == [[1.0, 3.0], [2.0, 2.0]]

@@ -165,6 +165,19 @@ def test_state_only_train_then_lerobot_eval_without_cameras(tmp_path, text_encod
          f"--output_dir={out}"])
     info = json.loads((out / "eval_info.json").read_text())
     assert set(info["per_group"]) == {"reach-v3", "drawer-close-v3"} and info["overall"]["n_episodes"] == 4
+    # The same checkpoint and dataset through the per-task error diagnostic of BENCHMARKS.md.
+    script = str(Path(__file__).resolve().parents[1] / "examples" / "error_per_task.py")
+    errors = tmp_path / "errors.jsonl"
+    common = [sys.executable, script, f"--policy_path={tmp_path / 'train/checkpoints/last/pretrained_model'}",
+              f"--dataset_root={data}", "--tasks=reach-v3,drawer-close-v3", "--every=3"]
+    run([*common, "--episodes=2", f"--out={errors}"])
+    per_task = json.loads(errors.read_text())["per_task"]
+    assert set(per_task) == {"reach-v3", "drawer-close-v3"}
+    for m in per_task.values():
+        assert m["frames"] > 0 and 0 <= m["code_agreement"] <= 1 and len(m["recon_l1_per_dim"]) == 4
+        assert 0 < m["recon_l1"] and 0 < m["policy_l1"]
+    with pytest.raises(AssertionError, match="4 episodes, not 2 tasks x 3"):
+        run([*common, "--episodes=3"])
 
 
 def test_aloha_lerobot_layout_trains_then_runs_under_stock_lerobot_eval_aloha(tmp_path, text_encoder_path):

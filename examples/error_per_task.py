@@ -1,0 +1,102 @@
+"""Where does a trained Discrete Policy lose the demonstrations' actions, task by task? On the frames of its own
+training dataset it measures, per task, the L1 (normalized action units, padding excluded) of
+- stage 1 alone: the VQ-VAE reconstructing the demonstrated chunk from its own codes (`recon_l1`, and per action
+  dimension), the floor of everything the policy can do;
+- the whole policy: DDIM-sampled latents snapped to codes and decoded (`policy_l1`), and how often the snapped codes
+  equal the VQ-VAE encoder's codes of the demonstrated chunk (`code_agreement`).
+A task whose `recon_l1` is high fails in stage 1 whatever stage 2 learns; one with low `recon_l1` and low
+`code_agreement` fails in stage 2. BENCHMARKS.md puts each task's numbers beside its success in the run's row.
+
+    python examples/error_per_task.py --policy_path <run>/checkpoints/last/pretrained_model --tasks mt10 \
+        --dataset_root outputs/bench/tier_s/data/mt10 [--every 10] [--out examples/results/error_per_task.jsonl]
+
+Frames are attributed to tasks by episode: `metaworld_demos` writes `--episodes` per task in the order of `--tasks`
+(LeRobot gives push-v3 and push-back-v3 the same instruction, so the instruction alone cannot tell them apart); each
+frame's instruction is checked against its task's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from stage2_probe import load_run
+
+
+def chunk_l1(pred: torch.Tensor, target: torch.Tensor, is_pad: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Mean |pred - target| over each chunk's real (unpadded) steps: per sample (B,) and per sample and action
+    dimension (B, action_dim). pred, target: (B, chunk_size, action_dim); is_pad: (B, chunk_size) bool."""
+    keep = (~is_pad).float().unsqueeze(-1)
+    per_dim = ((pred - target).abs() * keep).sum(1) / keep.sum(1).clamp(min=1)
+    return per_dim.mean(1), per_dim
+
+
+def main() -> None:
+    from lerobot.envs.metaworld import TASK_DESCRIPTIONS
+
+    from lerobot_discrete_policy.metaworld_demos import resolve_tasks
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--policy_path", required=True)
+    parser.add_argument("--dataset_repo_id", default="local/metaworld")
+    parser.add_argument("--dataset_root", required=True)
+    parser.add_argument("--tasks", required=True, help="the task set the dataset was written for, as in its command")
+    parser.add_argument("--episodes", type=int, default=20, help="demonstrations per task in the dataset")
+    parser.add_argument("--every", type=int, default=10, help="use every n-th frame")
+    parser.add_argument("--out", type=Path, help="append one JSON line here (BENCHMARKS.md reads it)")
+    args = parser.parse_args()
+    torch.manual_seed(0)  # the DDIM noise
+    policy, pre, _, ds = load_run(args.policy_path, args.dataset_repo_id, args.dataset_root)
+    tasks = resolve_tasks(args.tasks)
+    if ds.meta.total_episodes != len(tasks) * args.episodes:
+        raise ValueError(f"{args.dataset_root} has {ds.meta.total_episodes} episodes, not {len(tasks)} tasks x "
+                         f"{args.episodes} (--tasks {args.tasks}, --episodes {args.episodes}).")
+    sums: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    frames = np.arange(0, len(ds), args.every)
+    with torch.no_grad():
+        for i in range(0, len(frames), 128):
+            batch = pre(torch.utils.data.default_collate([ds[int(j)] for j in frames[i : i + 128]]))
+            obs, cond = policy._encode_observation(batch, policy._text_embedding(batch))
+            actions, is_pad = batch["action"], batch["action_is_pad"]
+            stage1 = policy.vqvae(actions, batch.get("observation.state"), obs.tokens)
+            recon, recon_dims = chunk_l1(stage1.actions_hat, actions, is_pad)
+            z_h = policy.latent_diffusion.sample(cond)
+            decoded = policy.vqvae.decoder(policy.vqvae.quantizer.snap(z_h), obs.tokens)
+            full, _ = chunk_l1(decoded, actions, is_pad)
+            agree = (policy.vqvae.quantizer.nearest_code(z_h) == stage1.quantized.indices).float().mean(1)
+            for k, (instruction, episode) in enumerate(zip(batch["task"], batch["episode_index"].tolist())):
+                task = tasks[episode // args.episodes]
+                if instruction != TASK_DESCRIPTIONS[task]:
+                    raise ValueError(f"episode {episode} of {args.dataset_root} is {instruction!r}, but the "
+                                     f"{args.episodes} per task of --tasks {args.tasks} put it in {task}.")
+                acc = sums[task]
+                acc["recon_l1"].append(recon[k].item())
+                acc["recon_l1_per_dim"].append(recon_dims[k].numpy())
+                acc["policy_l1"].append(full[k].item())
+                acc["code_agreement"].append(agree[k].item())
+    per_task = {
+        task: {"frames": len(acc["recon_l1"]),
+               **{key: round(float(np.mean(acc[key])), 4) for key in ("recon_l1", "policy_l1", "code_agreement")},
+               "recon_l1_per_dim": [round(float(v), 4) for v in np.mean(acc["recon_l1_per_dim"], 0)]}
+        for task, acc in sums.items()
+    }
+    row = {"checkpoint": args.policy_path, "tasks": args.tasks, "dataset_root": args.dataset_root, "every": args.every,
+           "per_task": per_task, "command": "python examples/error_per_task.py " + " ".join(sys.argv[1:]),
+           "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+    for task, m in per_task.items():
+        print(f"{task:28s} {m['frames']:4d} frames: stage-1 L1 {m['recon_l1']:.3f} (per dim {m['recon_l1_per_dim']}), "
+              f"policy L1 {m['policy_l1']:.3f}, codes equal to the encoder's {m['code_agreement']:.1%}")
+    if args.out:
+        with args.out.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+
+
+if __name__ == "__main__":
+    main()
