@@ -408,10 +408,13 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
         return ("Not measured yet: `python examples/error_per_task.py --policy_path <run>/checkpoints/last/"
                 "pretrained_model --tasks <set> --dataset_root <its dataset> --out examples/results/error_per_task.jsonl`.\n")
     groups: dict[tuple, list[tuple[dict, dict]]] = defaultdict(list)
+    unscored = []  # checkpoints no success row holds (e.g. a stage-1-only run): their reconstruction alone
     for r in rows:
         run = _row_of_checkpoint(success_rows, r["checkpoint"], r["date"])
         if run is not None:
             groups[(run["tier"], run["tasks"], run["policy"], run["steps"])].append((r, run))
+        else:
+            unscored.append(r)
     out = ["Each run's training frames (every n-th), L1 in normalized action units over the chunk's real steps: "
            "stage-1 L1 = the VQ-VAE reconstructing the demonstrated chunk from its own codes (per action dimension "
            "x, y, z, gripper), the floor of what the policy can do; policy L1 = DDIM-sampled latents snapped to codes "
@@ -434,6 +437,19 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
             success_all.append(success)
             out.append(f"| {task} | {success:.0f} | {mean('recon_l1'):.3f} | {', '.join(f'{v:.2f}' for v in dims)} | "
                        f"{mean('policy_l1'):.3f} | {100 * mean('code_agreement'):.0f} % |")
+        out.append("")
+    if unscored:
+        tasks = sorted({t for r in unscored for t in r["per_task"]})
+        out += ["Checkpoints without a success row (not evaluated), stage-1 L1 per task (per dimension):", "",
+                "| checkpoint | steps (stage 1) | " + " | ".join(tasks) + " |", "|---|---|" + "---|" * len(tasks)]
+        for r in unscored:
+            cells = [f"{r['per_task'][t]['recon_l1']:.3f} ({', '.join(f'{v:.2f}' for v in r['per_task'][t]['recon_l1_per_dim'])})"
+                     if t in r["per_task"] else "" for t in tasks]
+            t = r.get("trained")
+            trained = (f"; run of {t['steps']} steps, `--policy.vqvae_steps={t['vqvae_steps']}`, seed {t['seed']}, "
+                       f"batch {t['batch_size']}" if t else "")
+            out.append(f"| `{r['checkpoint']}` | {r.get('optim_step', '?')} ({r.get('vqvae_steps_done', '?')}{trained}) | "
+                       + " | ".join(cells) + " |")
         out.append("")
     if len(recon_all) > 2:
         out.append(f"Over these {len(recon_all)} (set, task) cells, Spearman's rank correlation of stage-1 L1 with "

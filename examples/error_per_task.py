@@ -38,6 +38,17 @@ def chunk_l1(pred: torch.Tensor, target: torch.Tensor, is_pad: torch.Tensor) -> 
     return per_dim.mean(1), per_dim
 
 
+def training_of(policy_path: Path) -> dict | None:
+    """The run's budget and seed from the checkpoint's train_config.json (lerobot-train writes it beside the
+    weights), so a checkpoint with no success row still says how it was trained."""
+    path = policy_path / "train_config.json"
+    if not path.exists():
+        return None
+    cfg = json.loads(path.read_text())
+    return {"steps": cfg["steps"], "vqvae_steps": cfg["policy"]["vqvae_steps"], "seed": cfg["seed"],
+            "batch_size": cfg["batch_size"], "dataset_root": cfg["dataset"]["root"]}
+
+
 def main() -> None:
     from lerobot.envs.metaworld import TASK_DESCRIPTIONS
 
@@ -88,6 +99,8 @@ def main() -> None:
         for task, acc in sums.items()
     }
     row = {"checkpoint": args.policy_path, "tasks": args.tasks, "dataset_root": args.dataset_root, "every": args.every,
+           "optim_step": int(policy.optim_step), "vqvae_steps_done": int(policy.vqvae_steps_done),
+           "trained": training_of(Path(args.policy_path)),
            "per_task": per_task, "command": "python examples/error_per_task.py " + " ".join(sys.argv[1:]),
            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
     for task, m in per_task.items():

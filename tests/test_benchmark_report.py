@@ -293,7 +293,12 @@ def test_error_table_puts_each_tasks_errors_beside_the_success_of_the_same_runs(
                                  "recon_l1_per_dim": [r, r, r, 0.0]}
                              for t, r in (("reach-v3", recon_reach), ("push-v3", recon_push))}}
 
-    md = error_table([measured(1, 0.1, 0.3), measured(2, 0.2, 0.5)], success)
+    stage1_only = {**measured(3, 0.05, 0.07), "checkpoint": "outputs/probe/checkpoints/000666/pretrained_model",
+                   "optim_step": 666, "vqvae_steps_done": 666}
+    md = error_table([measured(1, 0.1, 0.3), measured(2, 0.2, 0.5), stage1_only], success)
+    # a checkpoint no success row holds is listed with its reconstruction alone, not averaged into the runs
+    assert ("| `outputs/probe/checkpoints/000666/pretrained_model` | 666 (666) | 0.070 (0.07, 0.07, 0.07, 0.00) | "
+            "0.050 (0.05, 0.05, 0.05, 0.00) |") in md
     assert "Tier S `reach-v3,push-v3`, 10 steps, `discrete:x0`, seeds 1,2:" in md
     lines = [line for line in md.splitlines() if line.startswith("| push-v3") or line.startswith("| reach-v3")]
     assert lines == ["| push-v3 | 5 | 0.400 | 0.40, 0.40, 0.40, 0.00 | 0.800 | 50 % |",  # worst stage-1 L1 first
