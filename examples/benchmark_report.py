@@ -28,6 +28,8 @@ PEER_NOTES = {
     "discrete": "this plugin, CPU flag set (epsilon prediction, the paper's objective)",
     "discrete:x0": "CPU flag set + `--policy.prediction_type=sample` (the denoiser predicts z_0)",
     "discrete:x0_no_restarts": "as `discrete:x0` + `--policy.dead_code_threshold=0` (no dead-code restarts)",
+    "discrete:x0_s1half": "as `discrete:x0` + `--policy.vqvae_steps=1000`: half of the 2000 steps train stage 1 "
+                          "(the VQ-VAE), not a third",
     "discrete:x0_sep": "as `discrete:x0` + `--policy.separate_denoiser_encoder=true` (the denoiser's own observation "
                        "encoder, backbone included, trains in stage 2)",
     "diffusion": "no language input",
