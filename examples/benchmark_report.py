@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import shlex
 import shutil
@@ -20,6 +21,8 @@ import statistics
 from collections import defaultdict
 from datetime import datetime
 from pathlib import Path
+
+from run_layout import legacy_run_folder, run_folder, tier_dir
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "examples" / "results"
@@ -80,7 +83,7 @@ def _load(path: Path | None) -> list[dict]:
 
 def success_tables(rows: list[dict]) -> tuple[str, dict]:
     """Markdown per (tier, task set, training steps), rows = policies; and
-    {(tier, tasks, steps): {policy: (mean, spread, n)}}. A set trained at two budgets is two tables: runs of
+    {(tier, tasks, steps): {policy: (mean, sd over seeds or None for one seed, n)}}. A set trained at two budgets is two tables: runs of
     different lengths are never averaged together or compared with each other."""
     by_set: dict[tuple, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for r in rows:
@@ -101,8 +104,9 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
         for policy, runs in sorted(policies.items(), key=lambda kv: -statistics.mean(r["mean_success"] for r in kv[1])):
             per_task = [statistics.mean(r["per_task_success"][t] for r in runs) for t in task_names]
             means = [r["mean_success"] for r in runs]
-            spread = f"{statistics.stdev(means):.1f}" if len(means) > 1 else "n/a (1 seed)"
-            summary[key][policy] = (statistics.mean(means), spread, len(runs))
+            sd = statistics.stdev(means) if len(means) > 1 else None
+            spread = "n/a (1 seed)" if sd is None else f"{sd:.1f}"
+            summary[key][policy] = (statistics.mean(means), sd, len(runs))
             notes = {**PEER_NOTES, **(TIER_V_NOTES if tier == "V" else {})}
             note = notes.get(policy, notes.get(policy.split(":")[0], ""))
             if runs[0].get("codes_in_use") is not None:
@@ -115,7 +119,7 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
         if any(is_peer(p) for p in summary[key]):
             out.append("")
             for ours in (p for p in summary[key] if not is_peer(p)):
-                gap, best = _margin(summary[key], ours)
+                gap, best, _ = _margin(summary[key], ours)
                 target = "meets" if gap >= 10 else "misses"
                 out.append(f"`{ours}` minus the best peer (`{best}`): **{gap:+.1f} points** ({target} the "
                            "+10-point target).")
@@ -194,7 +198,7 @@ def scaling_plot(rows: list[dict], summary: dict, path: Path) -> Path | None:
         if fixed:
             right.plot(*zip(*fixed), marker="o", label=f"{steps} steps for every set")
         for ratio, points in equal_update_margins(summary, chain, tasks_of).items():
-            right.plot([n for n, _, _ in points], [g for _, _, g in points], marker="s", linestyle="--",
+            right.plot([n for n, _, _, _ in points], [g for _, _, g, _ in points], marker="s", linestyle="--",
                        label=f"{ratio:.0f} steps per task")
         right.axhline(10, color="grey", linewidth=0.8, linestyle=":")
         right.set_xlabel("number of tasks")
@@ -377,14 +381,15 @@ def probe_table(rows: list[dict]) -> str:
 
 def _row_of_checkpoint(rows: list[dict], checkpoint: str, measured: str) -> dict | None:
     """The success row of the run whose folder held `checkpoint` when it was measured (`measured`: "%Y-%m-%d %H:%M
-    UTC"): its benchmark_success.run_folder, or in the layout before the budget was part of it (a later budget
-    reused the folder) the last such run finished by then. None when no row's run folder holds it."""
-    def folder(r: dict) -> str:
-        return f"outputs/bench/tier_{r['tier'].lower()}/{r['tasks'].replace(',', '+')}/{r['policy']}/"
+    UTC"): its run_layout.run_folder, or in the layout before the budget was part of it (a later budget reused the
+    folder) the last such run finished by then. None when no row's run folder holds it."""
+    def holds(folder: Path) -> bool:
+        return checkpoint.startswith(f"{folder}/")
 
-    own = [r for r in rows if checkpoint.startswith(folder(r) + f"{r['steps']}steps/seed{r['seed']}/")]
+    own = [r for r in rows if holds(run_folder(tier_dir(r["tier"]), r["tasks"], r["policy"], r["steps"], r["seed"]))]
     own = own or sorted((r for r in rows if r["date"] <= measured
-                         and checkpoint.startswith(folder(r) + f"seed{r['seed']}/")), key=lambda r: r["date"])[-1:]
+                         and holds(legacy_run_folder(tier_dir(r["tier"]), r["tasks"], r["policy"], r["seed"]))),
+                        key=lambda r: r["date"])[-1:]
     return own[0] if own else None
 
 
@@ -403,6 +408,14 @@ def composition_table(path: Path, success_rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def action_dims(row: dict) -> str:
+    """The action dimensions of an error_per_task row, by the names its dataset gave them (indices where it gave
+    none, as the datasets written before metaworld_demos named MetaWorld's x, y, z, gripper)."""
+    names = row.get("action_names")
+    n = len(next(iter(row["per_task"].values()))["recon_l1_per_dim"])
+    return ", ".join(names) if names else ", ".join(map(str, range(n))) + ": unnamed in the dataset"
+
+
 def error_table(rows: list[dict], success_rows: list[dict]) -> str:
     """Per task, the runs' success beside where their actions go wrong (examples/error_per_task.py), averaged over
     the measured seeds of each (task set, policy, budget)."""
@@ -418,15 +431,15 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
         else:
             unscored.append(r)
     out = ["Each run's training frames (every n-th), L1 in normalized action units over the chunk's real steps: "
-           "stage-1 L1 = the VQ-VAE reconstructing the demonstrated chunk from its own codes (per action dimension "
-           "x, y, z, gripper), the floor of what the policy can do; policy L1 = DDIM-sampled latents snapped to codes "
+           "stage-1 L1 = the VQ-VAE reconstructing the demonstrated chunk from its own codes (per action dimension, "
+           "named as the dataset names them), the floor of what the policy can do; policy L1 = DDIM-sampled latents snapped to codes "
            "and decoded; codes equal = how often the snapped codes are the encoder's codes of the demonstration. "
            "Success: the same runs' rows in the success tables. Tasks in order of stage-1 L1, worst first.", ""]
     recon_all, success_all = [], []
     for (tier, tasks, policy, steps), pairs in sorted(groups.items()):
         seeds = ",".join(str(run["seed"]) for _, run in sorted(pairs, key=lambda p: p[1]["seed"]))
         out += [f"Tier {tier} `{tasks}`, {steps} steps, `{policy}`, seeds {seeds}:", "",
-                "| task | success % | stage-1 L1 | stage-1 L1 per dim (x, y, z, gripper) | policy L1 | codes equal |",
+                f"| task | success % | stage-1 L1 | stage-1 L1 per dim ({action_dims(pairs[0][0])}) | policy L1 | codes equal |",
                 "|---|---|---|---|---|---|"]
         task_names = sorted(pairs[0][0]["per_task"], key=lambda t: -statistics.mean(
             r["per_task"][t]["recon_l1"] for r, _ in pairs))
@@ -619,14 +632,30 @@ def chain_budget(rows: list[dict], chain: list[str]) -> int | None:
     return min(common) if common else None
 
 
-def _margin(pol: dict, ours: str = ABLATION_BASE) -> tuple[float, str] | None:
-    """`ours`'s mean minus the best peer's on one (set, budget) (`pol`: policy -> (mean, ...)), and that peer; None
-    if either is missing."""
+def _margin(pol: dict, ours: str = ABLATION_BASE) -> tuple[float, str, float | None] | None:
+    """`ours`'s mean minus the best peer's on one (set, budget) (`pol`: policy -> (mean, sd, n)), that peer, and the
+    standard error of the difference from the two policies' seed spreads (None when either has one seed); None if
+    either policy is missing."""
     peers = {p: v[0] for p, v in pol.items() if is_peer(p)}
     if ours not in pol or not peers:
         return None
     best = max(peers, key=peers.get)
-    return pol[ours][0] - peers[best], best
+    (mean, sd, n), (peer_mean, peer_sd, peer_n) = pol[ours], pol[best]
+    se = None if sd is None or peer_sd is None else math.sqrt(sd**2 / n + peer_sd**2 / peer_n)
+    return mean - peer_mean, best, se
+
+
+def margin_trend(first: tuple[float, float | None], last: tuple[float, float | None]) -> str:
+    """How the margin (gap, its standard error) changes from the smallest set to the largest: "widens" or "narrows"
+    only when the change exceeds two standard errors of the difference, so a change the training seeds' spread
+    explains is not read as a trend."""
+    change = last[0] - first[0]
+    if first[1] is None or last[1] is None:
+        return f"{change:+.1f} points; a 1-seed row, so the seeds' spread cannot tell a trend from noise"
+    bound = 2 * math.hypot(first[1], last[1])
+    verdict = ("widens with the number of tasks" if change > bound else "narrows with the number of tasks"
+               if change < -bound else "no change beyond the seeds' spread")
+    return f"{change:+.1f} points, two standard errors {bound:.1f}: {verdict}"
 
 
 def scaling_table(rows: list[dict], summary: dict) -> str:
@@ -668,9 +697,8 @@ def _chain_section(rows: list[dict], summary: dict, chain: list[str], tasks_of: 
             out.append(f"| {b} | " + " | ".join(cells) + " |")
         for ratio, points in equal_update_margins(summary, chain, tasks_of).items():
             out.append(f"\nAt equal updates per task ({ratio:.0f} steps per task) the margin goes "
-                       + " -> ".join(f"{g:+.1f} ({n} tasks, {b} steps)" for n, b, g in points)
-                       + f" ({'widens' if points[-1][2] > points[0][2] else 'does not widen'} with the number of "
-                       "tasks).")
+                       + " -> ".join(f"{g:+.1f} ({n} tasks, {b} steps)" for n, b, g, _ in points)
+                       + f" ({margin_trend(points[0][2:], points[-1][2:])}).")
     return "\n".join(out) + "\n"
 
 
@@ -686,7 +714,7 @@ def _fixed_budget_tables(rows: list[dict], summary: dict, chain: list[str], task
     gaps = [(len(tasks_of[t]), *m) for t in chain if (m := _margin(at[t]))]
     if gaps:
         out.append(f"| `{ABLATION_BASE}` minus the best peer run on the set | " + " | ".join(
-            next((f"{g:+.1f} (`{b}`)" for n, g, b in gaps if n == len(tasks_of[t])), "") for t in chain) + " |")
+            next((f"{g:+.1f} (`{b}`)" for n, g, b, _ in gaps if n == len(tasks_of[t])), "") for t in chain) + " |")
     common = sorted(tasks_of[chain[0]])
     out += ["", f"The same runs, success on the {len(common)} tasks every set shares ("
             + ", ".join(f"`{_short(t)}`" for t in common) + "), so the task mix does not change between columns:", "",
@@ -701,21 +729,20 @@ def _fixed_budget_tables(rows: list[dict], summary: dict, chain: list[str], task
     out.append("Cells: mean success in % (training seeds). Sets: " + "; ".join(
         f"{len(tasks_of[t])} = `{t}`" for t in chain) + ".")
     if len(gaps) > 1:
-        widened = gaps[-1][1] > gaps[0][1]
-        out.append(f"Margin from {gaps[0][0]} to {gaps[-1][0]} tasks: {gaps[0][1]:+.1f} -> {gaps[-1][1]:+.1f} points "
-                   f"({'widens' if widened else 'does not widen'} with the number of tasks).")
+        (n0, g0, _, se0), (n1, g1, _, se1) = gaps[0], gaps[-1]
+        out.append(f"Margin from {n0} to {n1} tasks: {g0:+.1f} -> {g1:+.1f} points ({margin_trend((g0, se0), (g1, se1))}).")
     return out
 
 
 def equal_update_margins(summary: dict, chain: list[str], tasks_of: dict[str, set]) -> dict[float, list[tuple]]:
-    """{steps per task: [(n tasks, steps, margin), ...] smallest set first} for every per-task budget at which at
+    """{steps per task: [(n tasks, steps, margin, its standard error), ...] smallest set first} for every per-task budget at which at
     least two nested sets were run (each set's steps proportional to its number of tasks)."""
     by_ratio: dict[float, list[tuple]] = defaultdict(list)
     for (tier, tasks, steps), pol in summary.items():
         if tier == "S" and tasks in chain and (m := _margin(pol)):
-            by_ratio[steps / len(tasks_of[tasks])].append((len(tasks_of[tasks]), steps, m[0]))
+            by_ratio[steps / len(tasks_of[tasks])].append((len(tasks_of[tasks]), steps, m[0], m[2]))
     return {ratio: sorted(points) for ratio, points in sorted(by_ratio.items())
-            if len({n for n, _, _ in points}) > 1}
+            if len({n for n, _, _, _ in points}) > 1}
 
 
 def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None = None) -> list[str]:

@@ -65,6 +65,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "examples"))
 
 from offline_models import make_random_clip  # noqa: E402
+from run_layout import legacy_run_folder, run_folder  # noqa: E402
 
 from lerobot_discrete_policy.metaworld_demos import resolve_groups, resolve_tasks  # noqa: E402
 
@@ -177,12 +178,6 @@ def codebook_stats(run_dir: Path) -> dict:
             "perplexity": round(h["perplexity"], 1), "stage1_l1": float(l1[-1]) if l1 else None}
 
 
-def run_folder(out: Path, tasks: str, name: str, steps: int, seed: int) -> Path:
-    """Where one run's training, evaluation and logs live. The budget is part of it: a set trained at two budgets
-    (equal updates per task) keeps both runs."""
-    return out / tasks.replace(",", "+") / name / f"{steps}steps" / f"seed{seed}"
-
-
 def row_run_folder(out: Path, row: dict) -> Path | None:
     """The run folder of a results.jsonl row: `run_folder`, or the folder of the layout before the budget was part
     of it (`<tasks>/<name>/seed<N>`) when its train_done.json records the row's own training command (a later run
@@ -190,7 +185,7 @@ def row_run_folder(out: Path, row: dict) -> Path | None:
     folder = run_folder(out, row["tasks"], row["policy"], row["steps"], row["seed"])
     if folder.is_dir():
         return folder
-    legacy = out / row["tasks"].replace(",", "+") / row["policy"] / f"seed{row['seed']}"
+    legacy = legacy_run_folder(out, row["tasks"], row["policy"], row["seed"])
     marker = legacy / "train_done.json"
     if marker.exists() and json.loads(marker.read_text())["train_cmd"] == row["train_cmd"]:
         return legacy

@@ -98,7 +98,9 @@ def main() -> None:
                "recon_l1_per_dim": [round(float(v), 4) for v in np.mean(acc["recon_l1_per_dim"], 0)]}
         for task, acc in sums.items()
     }
+    names = ds.meta.features["action"]["names"]
     row = {"checkpoint": args.policy_path, "tasks": args.tasks, "dataset_root": args.dataset_root, "every": args.every,
+           "action_names": names if isinstance(names, list) and len(names) == ds.meta.features["action"]["shape"][0] else None,
            "optim_step": int(policy.optim_step), "vqvae_steps_done": int(policy.vqvae_steps_done),
            "trained": training_of(Path(args.policy_path)),
            "per_task": per_task, "command": "python examples/error_per_task.py " + " ".join(sys.argv[1:]),

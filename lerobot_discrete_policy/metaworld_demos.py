@@ -110,7 +110,8 @@ def dataset_features(
     }[layout]
     features = {key: image for key in keys}
     features["observation.state"] = {"dtype": "float32", "shape": (39 if full_state else 4,), "names": None}
-    features["action"] = {"dtype": "float32", "shape": (4,), "names": None}
+    # MetaWorld's action: the hand's (scaled) xyz displacement and the gripper's effort
+    features["action"] = {"dtype": "float32", "shape": (4,), "names": ["x", "y", "z", "gripper"]}
     if environment_state:
         features["observation.environment_state"] = {"dtype": "float32", "shape": (39,), "names": None}
     return features

@@ -11,6 +11,7 @@ from benchmark_report import (  # noqa: E402
     composition_table,
     embodiment_table,
     error_table,
+    margin_trend,
     missing,
     profile_table,
     scaling_table,
@@ -31,8 +32,9 @@ def test_success_table_means_spread_and_gap():
     rows = [_row("discrete", 1, 80, 60), _row("discrete", 2, 60, 40), _row("act", 1, 50, 30)]
     md, summary = success_tables(rows)
     mean, spread, n = summary[("S", "reach-v3,push-v3", 10)]["discrete"]
-    assert (mean, n) == (60.0, 2) and spread == "14.1"  # sd of (70, 50)
-    assert summary[("S", "reach-v3,push-v3", 10)]["act"] == (40.0, "n/a (1 seed)", 1)
+    assert (mean, n) == (60.0, 2) and round(spread, 1) == 14.1  # sd of (70, 50)
+    assert summary[("S", "reach-v3,push-v3", 10)]["act"] == (40.0, None, 1)
+    assert "| `act` | 50 | 30 | **40.0** | n/a (1 seed) | 1 |" in md
     assert "| `discrete` | 70 | 50 | **60.0** | 14.1 | 1,2 |" in md
     assert "`discrete` minus the best peer (`act`): **+20.0 points** (meets" in md
     gaps = missing(rows, [])
@@ -133,7 +135,7 @@ def test_scaling_table_follows_the_margin_over_nested_task_sets():
     assert "| policy | 1 tasks | 2 tasks |" in md
     assert "| `discrete:x0` | 70.0 (1) | 50.0 (1) |" in md
     assert "| +5.0 (`diffusion`) | +0.0 (`diffusion`) |" in md
-    assert "+5.0 -> +0.0 points (does not widen" in md
+    assert "+5.0 -> +0.0 points (-5.0 points; a 1-seed row, so the seeds' spread cannot tell a trend from noise)" in md
     common = md[md.index("tasks every set shares"):]
     assert "| `discrete:x0` | 70.0 | 60.0 |" in common and "| `diffusion` | 65.0 | 50.0 |" in common
 
@@ -148,16 +150,16 @@ def test_runs_of_different_lengths_are_separate_tables_and_equal_updates_per_tas
             two("discrete:x0", 90, 70, 20), two("discrete:x0", 70, 50, 20, seed=2), two("diffusion", 60, 40, 20)]
     md, summary = success_tables(rows)
     # the 20-step runs are their own table, never averaged with the 10-step ones
-    assert summary[("S", "reach-v3,push-v3", 10)]["discrete:x0"] == (30.0, "n/a (1 seed)", 1)
+    assert summary[("S", "reach-v3,push-v3", 10)]["discrete:x0"] == (30.0, None, 1)
     assert summary[("S", "reach-v3,push-v3", 20)]["discrete:x0"][0] == 70.0
     assert md.index("(2 tasks, 10 steps)") < md.index("(2 tasks, 20 steps)")
     scaling = scaling_table(rows, summary)
     # the curve compares sets at the budget all of them share
     assert scaling.startswith("10 training steps for every set:")
-    assert "| `discrete:x0` | 70.0 (1) | 30.0 (1) |" in scaling and "+10.0 -> -5.0 points (does not widen" in scaling
+    assert "| `discrete:x0` | 70.0 (1) | 30.0 (1) |" in scaling and "+10.0 -> -5.0 points (-15.0 points; a 1-seed" in scaling
     assert "| 20 |  | +20.0 (`diffusion`; 10/task, 2/1 seeds) |" in scaling
     assert ("At equal updates per task (10 steps per task) the margin goes +10.0 (1 tasks, 10 steps) -> "
-            "+20.0 (2 tasks, 20 steps) (widens") in scaling
+            "+20.0 (2 tasks, 20 steps) (+10.0 points; a 1-seed") in scaling
     assert any("discrete:x0 on Tier S reach-v3,push-v3 at 20 steps" in g for g in missing(rows, []))
 
 
@@ -177,7 +179,24 @@ def test_each_set_that_tops_a_nesting_is_its_own_chain_even_without_a_shared_bud
     assert "| +5.0 (`diffusion`) | +0.0 (`diffusion`) |" in mt_md and "assembly" not in mt_md
     assert "share no training budget" in hard_md and "2 = `assembly-v3,hand-insert-v3`" in hard_md
     assert ("At equal updates per task (5 steps per task) the margin goes +30.0 (2 tasks, 10 steps) -> "
-            "+20.0 (4 tasks, 20 steps) (does not widen") in hard_md
+            "+20.0 (4 tasks, 20 steps) (-10.0 points; a 1-seed") in hard_md
+
+
+def test_the_margin_widens_only_beyond_two_standard_errors_of_the_seeds_spread():
+    def one(policy, seed, mean):
+        return {**_mt_row(policy, seed, 0, 0, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": mean},
+                "mean_success": mean}
+    def two(policy, seed, mean):
+        return {**_mt_row(policy, seed, mean, mean, "")}
+    small = [one("discrete:x0", 1, 70), one("discrete:x0", 2, 72), one("diffusion", 1, 60), one("diffusion", 2, 62)]
+    tight = [two("discrete:x0", 1, 80), two("discrete:x0", 2, 84), two("diffusion", 1, 50), two("diffusion", 2, 54)]
+    md = scaling_table(small + tight, success_tables(small + tight)[1])
+    # gap +10 (se 1.41) -> +30 (se 2.83): the change of +20 exceeds 2 * hypot(1.41, 2.83) = 6.3
+    assert "+10.0 -> +30.0 points (+20.0 points, two standard errors 6.3: widens with the number of tasks)" in md
+    noisy = [two("discrete:x0", 1, 60), two("discrete:x0", 2, 104), two("diffusion", 1, 50), two("diffusion", 2, 54)]
+    md = scaling_table(small + noisy, success_tables(small + noisy)[1])
+    assert "+10.0 -> +30.0 points (+20.0 points, two standard errors 44.3: no change beyond the seeds' spread" in md
+    assert margin_trend((30.0, 2.0), (10.0, 2.0)).endswith("narrows with the number of tasks")
 
 
 def test_scaling_table_ignores_a_larger_set_that_nests_nothing():
@@ -296,6 +315,9 @@ def test_error_table_puts_each_tasks_errors_beside_the_success_of_the_same_runs(
     stage1_only = {**measured(3, 0.05, 0.07), "checkpoint": "outputs/probe/checkpoints/000666/pretrained_model",
                    "optim_step": 666, "vqvae_steps_done": 666}
     md = error_table([measured(1, 0.1, 0.3), measured(2, 0.2, 0.5), stage1_only], success)
+    assert "stage-1 L1 per dim (0, 1, 2, 3: unnamed in the dataset) |" in md  # rows of datasets that named none
+    named = {**measured(1, 0.1, 0.3), "action_names": ["x", "y", "z", "gripper"]}
+    assert "stage-1 L1 per dim (x, y, z, gripper) |" in error_table([named], success)
     # a checkpoint no success row holds is listed with its reconstruction alone, not averaged into the runs
     assert ("| `outputs/probe/checkpoints/000666/pretrained_model` | 666 (666) | 0.070 (0.07, 0.07, 0.07, 0.00) | "
             "0.050 (0.05, 0.05, 0.05, 0.00) |") in md

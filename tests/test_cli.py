@@ -171,8 +171,10 @@ def test_state_only_train_then_lerobot_eval_without_cameras(tmp_path, text_encod
     common = [sys.executable, script, f"--policy_path={tmp_path / 'train/checkpoints/last/pretrained_model'}",
               f"--dataset_root={data}", "--tasks=reach-v3,drawer-close-v3", "--every=3"]
     run([*common, "--episodes=2", f"--out={errors}"])
-    per_task = json.loads(errors.read_text())["per_task"]
+    measured = json.loads(errors.read_text())
+    per_task = measured["per_task"]
     assert set(per_task) == {"reach-v3", "drawer-close-v3"}
+    assert measured["action_names"] == ["x", "y", "z", "gripper"]  # as metaworld_demos names them
     for m in per_task.values():
         assert m["frames"] > 0 and 0 <= m["code_agreement"] <= 1 and len(m["recon_l1_per_dim"]) == 4
         assert 0 < m["recon_l1"] and 0 < m["policy_l1"]
