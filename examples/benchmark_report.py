@@ -31,6 +31,7 @@ PEER_NOTES = {
     "discrete": "this plugin, CPU flag set (epsilon prediction, the paper's objective)",
     "discrete:x0": "CPU flag set + `--policy.prediction_type=sample` (the denoiser predicts z_0)",
     "discrete:x0_no_restarts": "as `discrete:x0` + `--policy.dead_code_threshold=0` (no dead-code restarts)",
+    "discrete:x0_exec4": "as `discrete:x0` + `--policy.n_action_steps=4`: re-plans every 4 actions, not 8",
     "discrete:x0_s1half": "as `discrete:x0` + `--policy.vqvae_steps=1000`: half of the 2000 steps train stage 1 "
                           "(the VQ-VAE), not a third",
     "discrete:x0_sep": "as `discrete:x0` + `--policy.separate_denoiser_encoder=true` (the denoiser's own observation "
@@ -433,14 +434,16 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
     out = ["Each run's training frames (every n-th), L1 in normalized action units over the chunk's real steps: "
            "stage-1 L1 = the VQ-VAE reconstructing the demonstrated chunk from its own codes (per action dimension, "
            "named as the dataset names them), the floor of what the policy can do; policy L1 = DDIM-sampled latents snapped to codes "
-           "and decoded; codes equal = how often the snapped codes are the encoder's codes of the demonstration. "
+           "and decoded; codes equal = how often the snapped codes are the encoder's codes of the demonstration; "
+           "demo step change = how far the demonstrated action moves per step (mean |a_t+1 - a_t|, same units; "
+           "abrupt experts give chunks whose switch times the codes must carry). "
            "Success: the same runs' rows in the success tables. Tasks in order of stage-1 L1, worst first.", ""]
     recon_all, success_all = [], []
     for (tier, tasks, policy, steps), pairs in sorted(groups.items()):
         seeds = ",".join(str(run["seed"]) for _, run in sorted(pairs, key=lambda p: p[1]["seed"]))
         out += [f"Tier {tier} `{tasks}`, {steps} steps, `{policy}`, seeds {seeds}:", "",
-                f"| task | success % | stage-1 L1 | stage-1 L1 per dim ({action_dims(pairs[0][0])}) | policy L1 | codes equal |",
-                "|---|---|---|---|---|---|"]
+                f"| task | success % | stage-1 L1 | stage-1 L1 per dim ({action_dims(pairs[0][0])}) | policy L1 | codes equal "
+                "| demo step change per dim |", "|---|---|---|---|---|---|---|"]
         task_names = sorted(pairs[0][0]["per_task"], key=lambda t: -statistics.mean(
             r["per_task"][t]["recon_l1"] for r, _ in pairs))
         for task in task_names:
@@ -448,10 +451,13 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
                 return statistics.mean(r["per_task"][task][key] for r, _ in pairs)
             success = statistics.mean(run["per_task_success"][task] for _, run in pairs)
             dims = [statistics.mean(d) for d in zip(*(r["per_task"][task]["recon_l1_per_dim"] for r, _ in pairs))]
+            changes = [r["per_task"][task].get("demo_step_change_per_dim") for r, _ in pairs]
+            change = ("n/a (not recorded)" if None in changes
+                      else ", ".join(f"{statistics.mean(d):.3f}" for d in zip(*changes)))
             recon_all.append(mean("recon_l1"))
             success_all.append(success)
             out.append(f"| {task} | {success:.0f} | {mean('recon_l1'):.3f} | {', '.join(f'{v:.2f}' for v in dims)} | "
-                       f"{mean('policy_l1'):.3f} | {100 * mean('code_agreement'):.0f} % |")
+                       f"{mean('policy_l1'):.3f} | {100 * mean('code_agreement'):.0f} % | {change} |")
         out.append("")
     if unscored:
         tasks = sorted({t for r in unscored for t in r["per_task"]})

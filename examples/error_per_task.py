@@ -3,7 +3,11 @@ training dataset it measures, per task, the L1 (normalized action units, padding
 - stage 1 alone: the VQ-VAE reconstructing the demonstrated chunk from its own codes (`recon_l1`, and per action
   dimension), the floor of everything the policy can do;
 - the whole policy: DDIM-sampled latents snapped to codes and decoded (`policy_l1`), and how often the snapped codes
-  equal the VQ-VAE encoder's codes of the demonstrated chunk (`code_agreement`).
+  equal the VQ-VAE encoder's codes of the demonstrated chunk (`code_agreement`);
+and of the demonstrations themselves, how far the demonstrated action moves from one step to the next
+(`demo_step_change_per_dim`, mean |a_t+1 - a_t| in the same units): an expert that switches abruptly (MetaWorld's
+pick-out-of-hole expert hops its hand up and down on a 1 cm threshold) gives chunks whose switch times the 8 codes
+must carry.
 A task whose `recon_l1` is high fails in stage 1 whatever stage 2 learns; one with low `recon_l1` and low
 `code_agreement` fails in stage 2. BENCHMARKS.md puts each task's numbers beside its success in the run's row.
 
@@ -36,6 +40,13 @@ def chunk_l1(pred: torch.Tensor, target: torch.Tensor, is_pad: torch.Tensor) -> 
     keep = (~is_pad).float().unsqueeze(-1)
     per_dim = ((pred - target).abs() * keep).sum(1) / keep.sum(1).clamp(min=1)
     return per_dim.mean(1), per_dim
+
+
+def chunk_step_change(target: torch.Tensor, is_pad: torch.Tensor) -> torch.Tensor:
+    """Mean |a_t+1 - a_t| over each chunk's consecutive real steps, per sample and action dimension (B, action_dim).
+    target: (B, chunk_size, action_dim); is_pad: (B, chunk_size) bool."""
+    keep = (~is_pad[:, 1:] & ~is_pad[:, :-1]).float().unsqueeze(-1)
+    return ((target[:, 1:] - target[:, :-1]).abs() * keep).sum(1) / keep.sum(1).clamp(min=1)
 
 
 def training_of(policy_path: Path) -> dict | None:
@@ -78,6 +89,7 @@ def main() -> None:
             actions, is_pad = batch["action"], batch["action_is_pad"]
             stage1 = policy.vqvae(actions, batch.get("observation.state"), obs.tokens)
             recon, recon_dims = chunk_l1(stage1.actions_hat, actions, is_pad)
+            step_change = chunk_step_change(actions, is_pad)
             z_h = policy.latent_diffusion.sample(cond)
             decoded = policy.vqvae.decoder(policy.vqvae.quantizer.snap(z_h), obs.tokens)
             full, _ = chunk_l1(decoded, actions, is_pad)
@@ -90,12 +102,14 @@ def main() -> None:
                 acc = sums[task]
                 acc["recon_l1"].append(recon[k].item())
                 acc["recon_l1_per_dim"].append(recon_dims[k].numpy())
+                acc["demo_step_change_per_dim"].append(step_change[k].numpy())
                 acc["policy_l1"].append(full[k].item())
                 acc["code_agreement"].append(agree[k].item())
     per_task = {
         task: {"frames": len(acc["recon_l1"]),
                **{key: round(float(np.mean(acc[key])), 4) for key in ("recon_l1", "policy_l1", "code_agreement")},
-               "recon_l1_per_dim": [round(float(v), 4) for v in np.mean(acc["recon_l1_per_dim"], 0)]}
+               **{key: [round(float(v), 4) for v in np.mean(acc[key], 0)]
+                  for key in ("recon_l1_per_dim", "demo_step_change_per_dim")}}
         for task, acc in sums.items()
     }
     names = ds.meta.features["action"]["names"]

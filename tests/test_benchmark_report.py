@@ -317,13 +317,17 @@ def test_error_table_puts_each_tasks_errors_beside_the_success_of_the_same_runs(
     md = error_table([measured(1, 0.1, 0.3), measured(2, 0.2, 0.5), stage1_only], success)
     assert "stage-1 L1 per dim (0, 1, 2, 3: unnamed in the dataset) |" in md  # rows of datasets that named none
     named = {**measured(1, 0.1, 0.3), "action_names": ["x", "y", "z", "gripper"]}
-    assert "stage-1 L1 per dim (x, y, z, gripper) |" in error_table([named], success)
+    for t, change in (("reach-v3", [0.01, 0.02, 0.03, 0.0]), ("push-v3", [0.1, 0.1, 0.4, 0.0])):
+        named["per_task"][t]["demo_step_change_per_dim"] = change
+    md_named = error_table([named], success)
+    assert "stage-1 L1 per dim (x, y, z, gripper) |" in md_named
+    assert "| push-v3 | 0 | 0.300 | 0.30, 0.30, 0.30, 0.00 | 0.600 | 50 % | 0.100, 0.100, 0.400, 0.000 |" in md_named
     # a checkpoint no success row holds is listed with its reconstruction alone, not averaged into the runs
     assert ("| `outputs/probe/checkpoints/000666/pretrained_model` | 666 (666) | 0.070 (0.07, 0.07, 0.07, 0.00) | "
             "0.050 (0.05, 0.05, 0.05, 0.00) |") in md
     assert "Tier S `reach-v3,push-v3`, 10 steps, `discrete:x0`, seeds 1,2:" in md
     lines = [line for line in md.splitlines() if line.startswith("| push-v3") or line.startswith("| reach-v3")]
-    assert lines == ["| push-v3 | 5 | 0.400 | 0.40, 0.40, 0.40, 0.00 | 0.800 | 50 % |",  # worst stage-1 L1 first
-                     "| reach-v3 | 70 | 0.150 | 0.15, 0.15, 0.15, 0.00 | 0.300 | 50 % |"]
+    assert lines == ["| push-v3 | 5 | 0.400 | 0.40, 0.40, 0.40, 0.00 | 0.800 | 50 % | n/a (not recorded) |",  # worst first
+                     "| reach-v3 | 70 | 0.150 | 0.15, 0.15, 0.15, 0.00 | 0.300 | 50 % | n/a (not recorded) |"]
     assert "rank correlation" not in md  # two cells are too few to rank
     assert "Not measured yet" in error_table([], success)

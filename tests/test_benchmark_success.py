@@ -117,3 +117,12 @@ def test_chunk_l1_leaves_the_padded_steps_out():
     is_pad = torch.tensor([[False] * 4, [False, False, True, True]])
     per_sample, per_dim = chunk_l1(pred, target, is_pad)
     assert per_sample.tolist() == [2.0, 2.0] and per_dim.tolist() == [[1.0, 3.0], [2.0, 2.0]]
+
+
+def test_chunk_step_change_counts_only_pairs_of_real_steps():
+    import torch
+    from error_per_task import chunk_step_change
+
+    hop = torch.tensor([[[1.0], [-1.0], [1.0], [-1.0]], [[0.0], [0.5], [1.0], [50.0]]])  # second: last step padded
+    is_pad = torch.tensor([[False] * 4, [False, False, False, True]])
+    assert chunk_step_change(hop, is_pad).tolist() == [[2.0], [0.5]]
