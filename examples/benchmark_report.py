@@ -30,6 +30,8 @@ FIGURES = REPO / "examples" / "figures"
 PEER_NOTES = {
     "discrete": "this plugin, CPU flag set (epsilon prediction, the paper's objective)",
     "discrete:x0": "CPU flag set + `--policy.prediction_type=sample` (the denoiser predicts z_0)",
+    "discrete:x0_lr1e3": "as `discrete:x0` + `--policy.optimizer_lr=1e-3`: stage 1 (the VQ-VAE) learns at 1e-3, not "
+                         "3e-4 (the denoiser's stays 1e-3)",
     "discrete:x0_no_restarts": "as `discrete:x0` + `--policy.dead_code_threshold=0` (no dead-code restarts)",
     "discrete:x0_exec4": "as `discrete:x0` + `--policy.n_action_steps=4`: re-plans every 4 actions, not 8",
     "discrete:x0_s1half": "as `discrete:x0` + `--policy.vqvae_steps=1000`: half of the 2000 steps train stage 1 "
