@@ -122,7 +122,7 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
         if any(is_peer(p) for p in summary[key]):
             out.append("")
             for ours in (p for p in summary[key] if not is_peer(p)):
-                gap, best, _ = _margin(summary[key], ours)
+                gap, _, best = _margin(summary[key], ours)
                 target = "meets" if gap >= 10 else "misses"
                 out.append(f"`{ours}` minus the best peer (`{best}`): **{gap:+.1f} points** ({target} the "
                            "+10-point target).")
@@ -640,17 +640,48 @@ def chain_budget(rows: list[dict], chain: list[str]) -> int | None:
     return min(common) if common else None
 
 
-def _margin(pol: dict, ours: str = ABLATION_BASE) -> tuple[float, str, float | None] | None:
-    """`ours`'s mean minus the best peer's on one (set, budget) (`pol`: policy -> (mean, sd, n)), that peer, and the
-    standard error of the difference from the two policies' seed spreads (None when either has one seed); None if
-    either policy is missing."""
+def _margin(pol: dict, ours: str = ABLATION_BASE) -> tuple[float, float | None, str] | None:
+    """`ours`'s mean minus the best peer's on one (set, budget) (`pol`: policy -> (mean, sd, n)), the standard error
+    of that difference (`_difference`), and the peer; None if either policy is missing."""
     peers = {p: v[0] for p, v in pol.items() if is_peer(p)}
     if ours not in pol or not peers:
         return None
     best = max(peers, key=peers.get)
-    (mean, sd, n), (peer_mean, peer_sd, peer_n) = pol[ours], pol[best]
-    se = None if sd is None or peer_sd is None else math.sqrt(sd**2 / n + peer_sd**2 / peer_n)
-    return mean - peer_mean, best, se
+    return *_difference(pol[ours], pol[best]), best
+
+
+def _difference(a: tuple, b: tuple) -> tuple[float, float | None]:
+    """Mean of `a` minus mean of `b` ((mean, sd over seeds, n) each) and its standard error from the two seed
+    spreads; None when either has one seed."""
+    (mean, sd, n), (other, other_sd, other_n) = a, b
+    se = None if sd is None or other_sd is None else math.sqrt(sd**2 / n + other_sd**2 / other_n)
+    return mean - other, se
+
+
+def variant_table(summary: dict) -> str:
+    """Each of our variants (`discrete:<name>`, not the ablations) against `discrete:x0` on every (tier, set,
+    budget) both were run on: the difference and whether it exceeds two standard errors of the seeds' spread."""
+    variants = sorted({p for pol in summary.values() for p in pol
+                       if not is_peer(p) and p != ABLATION_BASE and not p.startswith(ABLATION_PREFIX)})
+    out = []
+    for v in variants:
+        keys = [k for k in sorted(summary, key=lambda k: (k[0], k[2], k[1])) if v in summary[k] and ABLATION_BASE in summary[k]]
+        if not keys:
+            continue
+        out += [f"`{v}` against `{ABLATION_BASE}` (`{v}`: {PEER_NOTES.get(v, 'see its rows')}):", "",
+                f"| tier | set | steps | `{ABLATION_BASE}` (seeds) | `{v}` (seeds) | difference | two standard errors | "
+                "verdict |", "|---|---|---|---|---|---|---|---|"]
+        ahead = 0
+        for k in keys:
+            (base, _, n_base), (mean, _, n) = summary[k][ABLATION_BASE], summary[k][v]
+            diff, se = _difference(summary[k][v], summary[k][ABLATION_BASE])
+            ahead += diff > 0
+            verdict = ("n/a (a 1-seed row)" if se is None else "better" if diff > 2 * se else "worse"
+                       if diff < -2 * se else "within the seeds' spread")
+            out.append(f"| {k[0]} | `{k[1]}` | {k[2]} | {base:.1f} ({n_base}) | {mean:.1f} ({n}) | {diff:+.1f} | "
+                       f"{'' if se is None else f'{2 * se:.1f}'} | {verdict} |")
+        out += ["", f"Ahead on {ahead} of {len(keys)} (set, budget) pairs.", ""]
+    return "\n".join(out) if out else "No variant of ours run beside `discrete:x0` yet.\n"
 
 
 def margin_trend(first: tuple[float, float | None], last: tuple[float, float | None]) -> str:
@@ -700,8 +731,8 @@ def _chain_section(rows: list[dict], summary: dict, chain: list[str], tasks_of: 
             for t in chain:
                 pol = summary.get(("S", t, b), {})
                 m = _margin(pol)
-                cells.append("" if m is None else f"{m[0]:+.1f} (`{m[1]}`; {b / len(tasks_of[t]):.0f}/task, "
-                             f"{pol[ABLATION_BASE][2]}/{pol[m[1]][2]} seeds)")
+                cells.append("" if m is None else f"{m[0]:+.1f} (`{m[2]}`; {b / len(tasks_of[t]):.0f}/task, "
+                             f"{pol[ABLATION_BASE][2]}/{pol[m[2]][2]} seeds)")
             out.append(f"| {b} | " + " | ".join(cells) + " |")
         for ratio, points in equal_update_margins(summary, chain, tasks_of).items():
             out.append(f"\nAt equal updates per task ({ratio:.0f} steps per task) the margin goes "
@@ -722,7 +753,7 @@ def _fixed_budget_tables(rows: list[dict], summary: dict, chain: list[str], task
     gaps = [(len(tasks_of[t]), *m) for t in chain if (m := _margin(at[t]))]
     if gaps:
         out.append(f"| `{ABLATION_BASE}` minus the best peer run on the set | " + " | ".join(
-            next((f"{g:+.1f} (`{b}`)" for n, g, b, _ in gaps if n == len(tasks_of[t])), "") for t in chain) + " |")
+            next((f"{g:+.1f} (`{b}`)" for n, g, _, b in gaps if n == len(tasks_of[t])), "") for t in chain) + " |")
     common = sorted(tasks_of[chain[0]])
     out += ["", f"The same runs, success on the {len(common)} tasks every set shares ("
             + ", ".join(f"`{_short(t)}`" for t in common) + "), so the task mix does not change between columns:", "",
@@ -737,7 +768,7 @@ def _fixed_budget_tables(rows: list[dict], summary: dict, chain: list[str], task
     out.append("Cells: mean success in % (training seeds). Sets: " + "; ".join(
         f"{len(tasks_of[t])} = `{t}`" for t in chain) + ".")
     if len(gaps) > 1:
-        (n0, g0, _, se0), (n1, g1, _, se1) = gaps[0], gaps[-1]
+        (n0, g0, se0, _), (n1, g1, se1, _) = gaps[0], gaps[-1]
         out.append(f"Margin from {n0} to {n1} tasks: {g0:+.1f} -> {g1:+.1f} points ({margin_trend((g0, se0), (g1, se1))}).")
     return out
 
@@ -748,7 +779,7 @@ def equal_update_margins(summary: dict, chain: list[str], tasks_of: dict[str, se
     by_ratio: dict[float, list[tuple]] = defaultdict(list)
     for (tier, tasks, steps), pol in summary.items():
         if tier == "S" and tasks in chain and (m := _margin(pol)):
-            by_ratio[steps / len(tasks_of[tasks])].append((len(tasks_of[tasks]), steps, m[0], m[2]))
+            by_ratio[steps / len(tasks_of[tasks])].append((len(tasks_of[tasks]), steps, m[0], m[1]))
     return {ratio: sorted(points) for ratio, points in sorted(by_ratio.items())
             if len({n for n, _, _, _ in points}) > 1}
 
@@ -887,6 +918,9 @@ the harness command named next to it); do not edit by hand.
 ## Success vs number of tasks (Tier S, nested task sets)
 
 {scaling_md}
+## Our variants against `{ABLATION_BASE}` (same set, same budget)
+
+{variant_table(summary)}
 ## The paper's ablations (Table 5) on Tier S
 
 {ablation_table(all_rows)}

@@ -18,6 +18,7 @@ from benchmark_report import (  # noqa: E402
     speed_floors,
     speed_table,
     success_tables,
+    variant_table,
 )
 
 
@@ -197,6 +198,19 @@ def test_the_margin_widens_only_beyond_two_standard_errors_of_the_seeds_spread()
     md = scaling_table(small + noisy, success_tables(small + noisy)[1])
     assert "+10.0 -> +30.0 points (+20.0 points, two standard errors 44.3: no change beyond the seeds' spread" in md
     assert margin_trend((30.0, 2.0), (10.0, 2.0)).endswith("narrows with the number of tasks")
+
+
+def test_variant_table_compares_each_variant_with_discrete_x0_on_the_same_set_and_budget():
+    rows = [_mt_row("discrete:x0", 1, 60, 40, ""), _mt_row("discrete:x0", 2, 62, 42, ""),
+            _mt_row("discrete:x0_s1half", 1, 80, 60, ""), _mt_row("discrete:x0_s1half", 2, 84, 64, ""),
+            _mt_row("discrete:x0_exec4", 1, 50, 50, ""), _mt_row("diffusion", 1, 10, 10, ""),
+            {**_mt_row("discrete:x0_s1half", 1, 90, 90, ""), "steps": 20}]  # no x0 row at 20 steps: not compared
+    md = variant_table(success_tables(rows)[1])
+    # x0 51 (sd 1.41), s1half 72 (sd 2.83): +21 against 2 * sqrt(2/2 + 8/2) = 4.5
+    assert "| S | `reach-v3,push-v3` | 10 | 51.0 (2) | 72.0 (2) | +21.0 | 4.5 | better |" in md
+    assert "| S | `reach-v3,push-v3` | 10 | 51.0 (2) | 50.0 (1) | -1.0 |  | n/a (a 1-seed row) |" in md
+    assert md.count("Ahead on 1 of 1") == 1 and "Ahead on 0 of 1" in md
+    assert "| 20 |" not in md and "diffusion" not in md.split("against")[0]
 
 
 def test_scaling_table_ignores_a_larger_set_that_nests_nothing():
