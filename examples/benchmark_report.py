@@ -34,8 +34,8 @@ PEER_NOTES = {
                          "3e-4 (the denoiser's stays 1e-3)",
     "discrete:x0_no_restarts": "as `discrete:x0` + `--policy.dead_code_threshold=0` (no dead-code restarts)",
     "discrete:x0_exec4": "as `discrete:x0` + `--policy.n_action_steps=4`: re-plans every 4 actions, not 8",
-    "discrete:x0_s1half": "as `discrete:x0` + `--policy.vqvae_steps=1000`: half of the 2000 steps train stage 1 "
-                          "(the VQ-VAE), not a third",
+    "discrete:x0_s1half": "as `discrete:x0` with `--policy.vqvae_steps` half the steps, not a third: half of "
+                          "training is stage 1 (the VQ-VAE)",
     "discrete:x0_sep": "as `discrete:x0` + `--policy.separate_denoiser_encoder=true` (the denoiser's own observation "
                        "encoder, backbone included, trains in stage 2)",
     "diffusion": "no language input",
