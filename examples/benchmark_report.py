@@ -86,8 +86,8 @@ def _load(path: Path | None) -> list[dict]:
 
 def success_tables(rows: list[dict]) -> tuple[str, dict]:
     """Markdown per (tier, task set, training steps), rows = policies; and
-    {(tier, tasks, steps): {policy: (mean, sd over seeds or None for one seed, n)}}. A set trained at two budgets is two tables: runs of
-    different lengths are never averaged together or compared with each other."""
+    {(tier, tasks, steps): {policy: (mean, sd over seeds or None for one seed, n)}}. A set trained at two budgets
+    is two tables: runs of different lengths are never averaged together or compared with each other."""
     by_set: dict[tuple, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for r in rows:
         by_set[(r["tier"], r["tasks"], r["steps"])][r["policy"]].append(r)
