@@ -665,7 +665,8 @@ def variant_table(summary: dict) -> str:
                        if not is_peer(p) and p != ABLATION_BASE and not p.startswith(ABLATION_PREFIX)})
     out = []
     for v in variants:
-        keys = [k for k in sorted(summary, key=lambda k: (k[0], k[2], k[1])) if v in summary[k] and ABLATION_BASE in summary[k]]
+        keys = [k for k in sorted(summary, key=lambda k: (k[0], k[2], k[1]))
+                if v in summary[k] and ABLATION_BASE in summary[k]]
         if not keys:
             continue
         out += [f"`{v}` against `{ABLATION_BASE}` (`{v}`: {PEER_NOTES.get(v, 'see its rows')}):", "",
@@ -676,8 +677,8 @@ def variant_table(summary: dict) -> str:
             (base, _, n_base), (mean, _, n) = summary[k][ABLATION_BASE], summary[k][v]
             diff, se = _difference(summary[k][v], summary[k][ABLATION_BASE])
             ahead += diff > 0
-            verdict = ("n/a (a 1-seed row)" if se is None else "better" if diff > 2 * se else "worse"
-                       if diff < -2 * se else "within the seeds' spread")
+            verdict = ("n/a (a 1-seed row)" if se is None else
+                       {1: "better", -1: "worse", 0: "within the seeds' spread"}[_beyond_spread(diff, 2 * se)])
             out.append(f"| {k[0]} | `{k[1]}` | {k[2]} | {base:.1f} ({n_base}) | {mean:.1f} ({n}) | {diff:+.1f} | "
                        f"{'' if se is None else f'{2 * se:.1f}'} | {verdict} |")
         out += ["", f"Ahead on {ahead} of {len(keys)} (set, budget) pairs.", ""]
@@ -692,9 +693,15 @@ def margin_trend(first: tuple[float, float | None], last: tuple[float, float | N
     if first[1] is None or last[1] is None:
         return f"{change:+.1f} points; a 1-seed row, so the seeds' spread cannot tell a trend from noise"
     bound = 2 * math.hypot(first[1], last[1])
-    verdict = ("widens with the number of tasks" if change > bound else "narrows with the number of tasks"
-               if change < -bound else "no change beyond the seeds' spread")
+    verdict = {1: "widens with the number of tasks", -1: "narrows with the number of tasks",
+               0: "no change beyond the seeds' spread"}[_beyond_spread(change, bound)]
     return f"{change:+.1f} points, two standard errors {bound:.1f}: {verdict}"
+
+
+def _beyond_spread(change: float, bound: float) -> int:
+    """+1 / -1 when `change` exceeds `bound` (two standard errors) upwards / downwards, 0 when the seeds' spread
+    explains it: the one rule the variant table and the margin trend judge by."""
+    return 1 if change > bound else -1 if change < -bound else 0
 
 
 def scaling_table(rows: list[dict], summary: dict) -> str:
@@ -769,13 +776,14 @@ def _fixed_budget_tables(rows: list[dict], summary: dict, chain: list[str], task
         f"{len(tasks_of[t])} = `{t}`" for t in chain) + ".")
     if len(gaps) > 1:
         (n0, g0, se0, _), (n1, g1, se1, _) = gaps[0], gaps[-1]
-        out.append(f"Margin from {n0} to {n1} tasks: {g0:+.1f} -> {g1:+.1f} points ({margin_trend((g0, se0), (g1, se1))}).")
+        out.append(f"Margin from {n0} to {n1} tasks: {g0:+.1f} -> {g1:+.1f} points "
+                   f"({margin_trend((g0, se0), (g1, se1))}).")
     return out
 
 
 def equal_update_margins(summary: dict, chain: list[str], tasks_of: dict[str, set]) -> dict[float, list[tuple]]:
-    """{steps per task: [(n tasks, steps, margin, its standard error), ...] smallest set first} for every per-task budget at which at
-    least two nested sets were run (each set's steps proportional to its number of tasks)."""
+    """{steps per task: [(n tasks, steps, margin, its standard error), ...] smallest set first} for every per-task
+    budget at which at least two nested sets were run (each set's steps proportional to its number of tasks)."""
     by_ratio: dict[float, list[tuple]] = defaultdict(list)
     for (tier, tasks, steps), pol in summary.items():
         if tier == "S" and tasks in chain and (m := _margin(pol)):
