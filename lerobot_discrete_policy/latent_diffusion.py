@@ -283,10 +283,13 @@ class LatentDiffusion(nn.Module):
         """K DDIM steps from Gaussian noise -> `z_h`: (B, n_latent, latent_dim) in codebook units."""
         b = global_cond.shape[0]
         shape = (b, self.config.n_latent, self.config.latent_dim)
-        x = noise if noise is not None else torch.randn(shape, device=global_cond.device, dtype=global_cond.dtype)
+        # The DDIM recursion stays in the latents' float32 when the denoiser runs under mixed precision
+        # (`--policy.use_amp=true`): only the network's forward passes are in bf16.
+        dtype = self.latent_mean.dtype
+        x = noise.to(dtype) if noise is not None else torch.randn(shape, device=global_cond.device, dtype=dtype)
         film = self.denoiser.observation_film(global_cond)
         self.noise_scheduler.set_timesteps(self.config.num_inference_steps)
         for t in self.noise_scheduler.timesteps:
             ts = torch.full((b,), int(t), device=x.device, dtype=torch.long)
-            x = self.noise_scheduler.step(self.denoiser(x, ts, film=film), t, x).prev_sample
+            x = self.noise_scheduler.step(self.denoiser(x, ts, film=film).to(dtype), t, x).prev_sample
         return x * self.latent_std + self.latent_mean

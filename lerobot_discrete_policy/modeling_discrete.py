@@ -220,7 +220,8 @@ class DiscretePolicy(PreTrainedPolicy):
         obs, cond = self._encode_observation(batch, text)
         z_h = self.latent_diffusion.sample(cond, noise)
         z_e = self.vqvae.quantizer.snap(z_h)
-        return self.vqvae.decoder(z_e, obs.tokens)
+        # float32 also under mixed precision: the unnormalizer and the env expect it (numpy has no bf16).
+        return self.vqvae.decoder(z_e, obs.tokens).float()
 
     def _check_instructions(self, tasks: list[str] | str | None) -> None:
         """Reports (config.unseen_instruction = warn, once each) or refuses instructions absent from training."""

@@ -102,9 +102,12 @@ class VectorQuantizer(nn.Module):
 
     def nearest_code(self, z: Tensor) -> Tensor:
         """z: (..., f) -> (...) index of the nearest code (squared Euclidean distance)."""
-        flat = z.reshape(-1, z.shape[-1])
-        codes = self.codebook.weight
-        dist = flat.pow(2).sum(-1, keepdim=True) - 2 * flat @ codes.t() + codes.pow(2).sum(-1)[None]
+        # In float32 even under mixed precision (`--policy.use_amp=true`): a bf16 matmul's rounding is larger than
+        # the gap between neighbouring codes, and a wrong code decodes to another action chunk.
+        with torch.autocast(device_type=z.device.type, enabled=False):
+            flat = z.reshape(-1, z.shape[-1]).float()
+            codes = self.codebook.weight.float()
+            dist = flat.pow(2).sum(-1, keepdim=True) - 2 * flat @ codes.t() + codes.pow(2).sum(-1)[None]
         return dist.argmin(-1).view(z.shape[:-1])
 
     def snap(self, z: Tensor) -> Tensor:

@@ -85,6 +85,24 @@ def test_separate_denoiser_encoder_trains_in_stage_2(text_encoder_path):
     assert any(not torch.equal(v, after[k]) for k, v in before.items())
 
 
+def test_mixed_precision_inference_gives_float32_actions_close_to_float32(text_encoder_path):
+    # lerobot-eval --policy.use_amp=true wraps select_action in torch.autocast (bf16 on CPU); the env needs float32.
+    cfg = make_tiny_config(text_encoder_path, ["observation.images.a", "observation.images.b"], vqvae_steps=1)
+    policy = DiscretePolicy(cfg)
+    batch = make_batch(cfg, text_encoder_path)
+    _train_steps(policy, batch, 3)
+    policy.eval()
+    noise = torch.randn(3, cfg.n_latent, cfg.latent_dim, generator=torch.Generator().manual_seed(0))
+    full = policy.predict_action_chunk(batch, noise=noise)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        mixed = policy.predict_action_chunk(batch, noise=noise)
+        policy.reset()
+        action = policy.select_action(batch, noise=noise)
+    assert mixed.dtype == torch.float32 and action.dtype == torch.float32
+    assert torch.allclose(mixed, full, atol=0.1)
+    assert not torch.equal(mixed, full)  # the forward passes did run in bf16
+
+
 def test_save_load_gives_identical_actions(text_encoder_path, tmp_path):
     cfg = make_tiny_config(text_encoder_path, ["observation.images.a", "observation.images.b"], vqvae_steps=1)
     policy = DiscretePolicy(cfg)

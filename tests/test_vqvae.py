@@ -19,6 +19,19 @@ def test_quantizer_picks_nearest_code_and_passes_straight_through_gradient():
     assert torch.equal(q.snap(z.detach()), out.z_q.detach())
 
 
+def test_nearest_code_is_exact_under_cpu_mixed_precision():
+    # `--policy.use_amp=true` runs inference under bf16 autocast; codes closer than bf16's rounding must still be told
+    # apart, or the decoder gets another chunk's code.
+    g = torch.Generator().manual_seed(0)
+    q = VectorQuantizer(codebook_size=1024, latent_dim=128, data_init=False)
+    with torch.no_grad():
+        q.codebook.weight.copy_(torch.randn(1024, 128, generator=g))
+    z = torch.randn(64, 8, 128, generator=g)  # a denoised z_h lies between codes
+    exact = ((z.double()[..., None, :] - q.codebook.weight.double()) ** 2).sum(-1).argmin(-1)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        assert torch.equal(q.nearest_code(z), exact)
+
+
 def test_vq_loss_matches_the_paper_formula_on_a_hand_computed_example():
     # One chunk of 2 steps x 1 action dim, one latent of dim 2.
     a = torch.tensor([[[1.0], [2.0]]])
