@@ -240,6 +240,7 @@ def speed_table(rows: list[dict]) -> str:
         ratio = ours["per_action_ms"] / act["per_action_ms"]
         lines.append(f"- Per executed action it takes **{ratio:.1f}x** ACT's time (target: within 3x: "
                      f"{'met' if ratio <= 3 else 'missed'}).")
+    lines += inference_setting_ratios(rows, ddpm, act, by.get("act (default, use_amp)"))
     same_backbone = by.get("discrete (paper size + ResNet18)")
     for mine, what in [(ours, "EfficientNet-B3 vs its ResNet18"), (same_backbone, "the same ResNet18 for both")]:
         if mine and ddpm:
@@ -263,6 +264,56 @@ def speed_table(rows: list[dict]) -> str:
         lines.append(f"\nMeasured{which} {r0['date']} on {r0['machine']}, {r0['torch_threads']} torch threads, "
                      f"training batch {r0['train_batch_size']}: `{command}`.")
     return "\n".join(lines) + "\n"
+
+
+def inference_setting_ratios(rows: list[dict], ddpm: dict | None, act: dict | None, act_amp: dict | None) -> list[str]:
+    """The same two ratios for the paper-size model under other inference settings (`discrete (paper size, ...)`);
+    a `use_amp` setting is also held against ACT under the same `use_amp`, since mixed precision speeds ACT up too."""
+    lines = []
+    for r in rows:
+        if not r["setup"].startswith("discrete (paper size, "):
+            continue
+        ratios = []
+        if ddpm:
+            ratio = ddpm["per_action_ms"] / r["per_action_ms"]
+            ratios.append(f"**{ratio:.1f}x** faster than default Diffusion Policy ({'met' if ratio >= 100 else 'missed'})")
+        for peer, what in [(act, "ACT"), (act_amp if r.get("use_amp") else None, "ACT with `use_amp`")]:
+            if peer:
+                ratio = r["per_action_ms"] / peer["per_action_ms"]
+                ratios.append(f"**{ratio:.1f}x** {what}'s time ({'met' if ratio <= 3 else 'missed'})")
+        if ratios:
+            lines.append(f"- `{r['setup']}`, per executed action: " + "; ".join(ratios) + ".")
+    return lines
+
+
+def inference_settings_table(rows: list[dict]) -> str:
+    """Success of the same checkpoints under other inference settings (examples/benchmark_inference.py), each seed
+    paired with its own recorded evaluation (same weights, same env seeds)."""
+    if not rows:
+        return ("Not measured yet: `python examples/benchmark_inference.py --results <harness out>/results.jsonl "
+                "--policy NAME --tasks SET --steps N --setting 'NAME=FLAGS' --out examples/results/"
+                "inference_settings.jsonl`.\n")
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["tier"], r["tasks"], r["steps"], r["policy"], r["setting"], r["flags"]), []).append(r)
+    out = ["| checkpoints | setting | lerobot-eval flags | seeds | success per seed (recorded) | mean | recorded mean "
+           "| difference | 2 SE |", "|---|---|---|---|---|---|---|---|---|"]
+    for (tier, tasks, steps, policy, setting, flags), group in groups.items():
+        group = sorted(group, key=lambda r: r["seed"])
+        diffs = [r["mean_success"] - r["recorded_mean_success"] for r in group]
+        mean = statistics.mean(r["mean_success"] for r in group)
+        recorded = statistics.mean(r["recorded_mean_success"] for r in group)
+        se2 = f"{2 * statistics.stdev(diffs) / len(diffs) ** 0.5:.1f}" if len(diffs) > 1 else "n/a (1 seed)"
+        per_seed = ", ".join(f"{r['mean_success']:.0f} ({r['recorded_mean_success']:.0f})" for r in group)
+        out.append(f"| Tier {tier} `{tasks}`, `{policy}`, {steps} steps | {setting} | `{flags or '(none)'}` | "
+                   f"{','.join(str(r['seed']) for r in group)} | {per_seed} | **{mean:.1f}** | {recorded:.1f} | "
+                   f"{mean - recorded:+.1f} | {se2} |")
+    out.append("\nDifference: the setting's mean minus the recorded rows' mean over the same seeds; 2 SE from the "
+               "spread of the per-seed differences. An empty setting re-runs the recorded command, so its difference "
+               "is run-to-run noise of the evaluation itself. Commands: `examples/benchmark_inference.py` (its "
+               "docstring), one `lerobot-eval` per seed and setting, e.g. `" + rows[0]["eval_cmd"] + "` ("
+               + rows[0]["date"] + ", commit " + rows[0]["commit"] + ").\n")
+    return "\n".join(out)
 
 
 def speed_floors(ours: dict | None, ddpm: dict | None, act: dict | None) -> list[str]:
@@ -944,6 +995,9 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 (chunk-predicting and queue-popping) divided by their number.
 
 {speed_table(speed)}
+### What the inference settings cost in success (same checkpoints, same env seeds)
+
+{inference_settings_table(_load(RESULTS / "inference_settings.jsonl"))}
 {before_after_md}
 {profile_md}
 ## Stage-2 objective probe (Tier S MT10 `discrete` seed-1 checkpoint, cached latents, 1 in 10 frames held out)

@@ -11,6 +11,7 @@ from benchmark_report import (  # noqa: E402
     composition_table,
     embodiment_table,
     error_table,
+    inference_settings_table,
     margin_trend,
     missing,
     profile_table,
@@ -69,6 +70,42 @@ def test_speed_ratios_are_computed_from_the_rows():
            "backbone: at least 1x: missed)" in md
     # Each run of the script is named with its own date and command.
     assert "Measured (`discrete (paper size + ResNet18)`) later on m" in md and "Measured (`discrete (paper size)`, " in md
+
+
+def test_inference_settings_are_held_against_the_peers_and_amp_against_acts_amp():
+    common = {"chunks_timed": 3, "chunk_p90_ms": 1.0, "peak_rss_MB": 1.0, "params_M": 1.0, "date": "d",
+              "machine": "m", "torch_threads": 2, "train_batch_size": 8, "command": "python examples/benchmark_speed.py",
+              "n_action_steps": 16, "chunk_p50_ms": 1.0, "train_samples_per_s": 1.0}
+    rows = [
+        {**common, "setup": "diffusion (default, DDPM-100)", "per_action_ms": 1000.0},
+        {**common, "setup": "act (default)", "per_action_ms": 2.0},
+        {**common, "setup": "act (default, use_amp)", "per_action_ms": 1.0, "use_amp": True},
+        {**common, "setup": "discrete (paper size, DDIM-5)", "per_action_ms": 20.0, "use_amp": False},
+        {**common, "setup": "discrete (paper size, use_amp)", "per_action_ms": 5.0, "use_amp": True},
+    ]
+    md = speed_table(rows)
+    assert ("- `discrete (paper size, DDIM-5)`, per executed action: **50.0x** faster than default Diffusion Policy "
+            "(missed); **10.0x** ACT's time (missed).") in md
+    assert ("- `discrete (paper size, use_amp)`, per executed action: **200.0x** faster than default Diffusion "
+            "Policy (met); **2.5x** ACT's time (met); **5.0x** ACT with `use_amp`'s time (missed).") in md
+
+
+def test_inference_settings_pair_each_seed_with_its_recorded_evaluation():
+    def line(seed, setting, flags, mean, recorded):
+        return {"tier": "S", "tasks": "mt10", "steps": 4000, "policy": "discrete:x0_s1half", "seed": seed,
+                "setting": setting, "flags": flags, "mean_success": mean, "recorded_mean_success": recorded,
+                "eval_cmd": "lerobot-eval --policy.path=p --output_dir=o_ddim5 --policy.num_inference_steps=5",
+                "date": "2026-12-16 07:30 UTC", "commit": "abc"}
+    rows = [line(1, "ddim5", "--policy.num_inference_steps=5", 70, 75),
+            line(2, "ddim5", "--policy.num_inference_steps=5", 72, 71),
+            line(3, "ddim5", "--policy.num_inference_steps=5", 80, 83),
+            line(1, "ddim10", "", 75, 75)]
+    md = inference_settings_table(rows)
+    # diffs -5, +1, -3: mean -2.3, sd 3.06 -> 2 SE 3.5
+    assert ("| Tier S `mt10`, `discrete:x0_s1half`, 4000 steps | ddim5 | `--policy.num_inference_steps=5` | 1,2,3 | "
+            "70 (75), 72 (71), 80 (83) | **74.0** | 76.3 | -2.3 | 3.5 |") in md
+    assert "| ddim10 | `(none)` | 1 | 75 (75) | **75.0** | 75.0 | +0.0 | n/a (1 seed) |" in md
+    assert "Not measured yet" in inference_settings_table([])
 
 
 def test_embodiment_table_shows_expert_and_policies_per_task():

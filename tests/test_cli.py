@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -165,6 +166,28 @@ def test_state_only_train_then_lerobot_eval_without_cameras(tmp_path, text_encod
          f"--output_dir={out}"])
     info = json.loads((out / "eval_info.json").read_text())
     assert set(info["per_group"]) == {"reach-v3", "drawer-close-v3"} and info["overall"]["n_episodes"] == 4
+    # The same evaluation under LeRobot's mixed precision (bf16 autocast on CPU), through the inference-settings
+    # harness of BENCHMARKS.md reading a success-harness row of this run.
+    bench = tmp_path / "bench"
+    run_dir = bench / "reach-v3+drawer-close-v3" / "discrete" / "3steps" / "seed1"
+    run_dir.mkdir(parents=True)
+    eval_cmd = shlex.join(cmd := [
+        "lerobot-eval", f"--policy.path={tmp_path / 'train/checkpoints/last/pretrained_model'}",
+        "--env.type=metaworld_cameras", "--env.task=reach-v3,drawer-close-v3", "--env.cameras=[]",
+        "--env.episode_length=10", "--eval.n_episodes=2", "--eval.batch_size=2", "--eval.use_async_envs=false",
+        f"--output_dir={run_dir / 'eval'}"])
+    row = {"tier": "S", "tasks": "reach-v3,drawer-close-v3", "steps": 3, "policy": "discrete", "seed": 1,
+           "mean_success": 0.0, "eval_cmd": eval_cmd}
+    (bench / "results.jsonl").write_text(json.dumps(row) + "\n")
+    settings = tmp_path / "settings.jsonl"
+    script = str(Path(__file__).resolve().parents[1] / "examples" / "benchmark_inference.py")
+    run([sys.executable, script, f"--results={bench / 'results.jsonl'}", "--policy=discrete",
+         "--tasks=reach-v3,drawer-close-v3", "--steps=3", "--setting=amp=--policy.use_amp=true", f"--out={settings}"])
+    measured = json.loads(settings.read_text())
+    assert measured["setting"] == "amp" and set(measured["per_task_success"]) == {"reach-v3", "drawer-close-v3"}
+    assert measured["eval_cmd"] == shlex.join([*cmd[:-1], f"--output_dir={run_dir / 'eval_amp'}",
+                                               "--policy.use_amp=true"])
+    assert json.loads((run_dir / "eval_amp" / "eval_info.json").read_text())["overall"]["n_episodes"] == 4
     # The same checkpoint and dataset through the per-task error diagnostic of BENCHMARKS.md.
     script = str(Path(__file__).resolve().parents[1] / "examples" / "error_per_task.py")
     errors = tmp_path / "errors.jsonl"
