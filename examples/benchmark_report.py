@@ -276,7 +276,8 @@ def inference_setting_ratios(rows: list[dict], ddpm: dict | None, act: dict | No
         ratios = []
         if ddpm:
             ratio = ddpm["per_action_ms"] / r["per_action_ms"]
-            ratios.append(f"**{ratio:.1f}x** faster than default Diffusion Policy ({'met' if ratio >= 100 else 'missed'})")
+            verdict = "met" if ratio >= 100 else "missed"
+            ratios.append(f"**{ratio:.1f}x** faster than default Diffusion Policy ({verdict})")
         for peer, what in [(act, "ACT"), (act_amp if r.get("use_amp") else None, "ACT with `use_amp`")]:
             if peer:
                 ratio = r["per_action_ms"] / peer["per_action_ms"]

@@ -6,8 +6,8 @@ training dataset it measures, per task, the L1 (normalized action units, padding
   equal the VQ-VAE encoder's codes of the demonstrated chunk (`code_agreement`);
 and of the demonstrations themselves, how far the demonstrated action moves from one step to the next
 (`demo_step_change_per_dim`, mean |a_t+1 - a_t| in the same units): an expert that switches abruptly (MetaWorld's
-pick-out-of-hole expert hops its hand up and down on a 1 cm threshold) gives chunks whose switch times the 8 codes
-must carry.
+pick-out-of-hole expert hops its hand up and down on a 1 cm threshold) gives chunks whose switch times the latent
+codes (the checkpoint's `n_latent`) must carry.
 A task whose `recon_l1` is high fails in stage 1 whatever stage 2 learns; one with low `recon_l1` and low
 `code_agreement` fails in stage 2. BENCHMARKS.md puts each task's numbers beside its success in the run's row.
 
@@ -113,8 +113,9 @@ def main() -> None:
         for task, acc in sums.items()
     }
     names = ds.meta.features["action"]["names"]
+    named = isinstance(names, list) and len(names) == ds.meta.features["action"]["shape"][0]
     row = {"checkpoint": args.policy_path, "tasks": args.tasks, "dataset_root": args.dataset_root, "every": args.every,
-           "action_names": names if isinstance(names, list) and len(names) == ds.meta.features["action"]["shape"][0] else None,
+           "action_names": names if named else None,
            "optim_step": int(policy.optim_step), "vqvae_steps_done": int(policy.vqvae_steps_done),
            "trained": training_of(Path(args.policy_path)),
            "per_task": per_task, "command": "python examples/error_per_task.py " + " ".join(sys.argv[1:]),
