@@ -240,7 +240,7 @@ def speed_table(rows: list[dict]) -> str:
         ratio = ours["per_action_ms"] / act["per_action_ms"]
         lines.append(f"- Per executed action it takes **{ratio:.1f}x** ACT's time (target: within 3x: "
                      f"{'met' if ratio <= 3 else 'missed'}).")
-    lines += inference_setting_ratios(rows, ddpm, act, by.get("act (default, use_amp)"))
+    lines += inference_setting_ratios(rows, ddpm, act, by.get("act (default + use_amp)"))
     same_backbone = by.get("discrete (paper size + ResNet18)")
     for mine, what in [(ours, "EfficientNet-B3 vs its ResNet18"), (same_backbone, "the same ResNet18 for both")]:
         if mine and ddpm:
@@ -266,12 +266,16 @@ def speed_table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+INFERENCE_SETUPS = ("discrete (paper size + DDIM-5)", "discrete (paper size + use_amp)",
+                    "discrete (paper size + DDIM-5 + use_amp)")  # benchmark_speed.py's paper size, other inference
+
+
 def inference_setting_ratios(rows: list[dict], ddpm: dict | None, act: dict | None, act_amp: dict | None) -> list[str]:
-    """The same two ratios for the paper-size model under other inference settings (`discrete (paper size, ...)`);
-    a `use_amp` setting is also held against ACT under the same `use_amp`, since mixed precision speeds ACT up too."""
+    """The same two ratios for the paper-size model under other inference settings (INFERENCE_SETUPS); a `use_amp`
+    setting is also held against ACT under the same `use_amp`, since mixed precision speeds ACT up too."""
     lines = []
     for r in rows:
-        if not r["setup"].startswith("discrete (paper size, "):
+        if r["setup"] not in INFERENCE_SETUPS:
             continue
         ratios = []
         if ddpm:
@@ -990,7 +994,9 @@ the harness command named next to it); do not edit by hand.
 Setups: `discrete (paper size)` = the defaults (EfficientNet-B3, a random-weight DistilBERT-base with BERT's uncased
 tokenizer, hidden 512, encoder 4 / decoder 7 layers, codebook 1024 x 128, 8 latent tokens, chunk 32 of which 16 are
 executed, DDIM-10, UNet [256,512,1024]); `discrete (paper size + ResNet18)` = the same with Diffusion Policy's
-ResNet18 backbones (training throughput at equal backbone); `discrete (CPU flag set)` = examples/cpu_policy_flags.sh with the offline
+ResNet18 backbones (training throughput at equal backbone); `+ DDIM-5` / `+ use_amp`: the paper-size model with 5
+DDIM steps / under LeRobot's `use_amp` (bf16 autocast on CPU, as `lerobot-eval --policy.use_amp=true` runs it),
+`act (default + use_amp)` likewise; `discrete (CPU flag set)` = examples/cpu_policy_flags.sh with the offline
 MiniLM; LeRobot's policies at their 0.6.1 defaults (ResNet18 backbones for `diffusion` and `act`, CLIP ViT-B/16's
 architecture for `multi_task_dit`), random weights. Per executed action = all `select_action` calls of the rollout
 (chunk-predicting and queue-popping) divided by their number.

@@ -12,7 +12,7 @@ Measured per setup: the time of each `select_action` call of a rollout (a call t
 that pops a queued action), p50/p90 of the chunk-predicting calls, the mean per executed action (all calls), and
 training samples/s (forward + backward + AdamW step; Discrete Policy's two stages separately).
 
-Setups named `..., use_amp` set LeRobot's `use_amp=True`: their forward passes run under `torch.autocast` as
+Setups named `... + use_amp` set LeRobot's `use_amp=True`: their forward passes run under `torch.autocast` as
 `lerobot-eval --policy.use_amp=true` runs them (bf16 on CPU; `lerobot-train` the same through accelerate). What an
 inference setting costs in success is measured on trained checkpoints by examples/benchmark_inference.py.
 """
@@ -56,9 +56,9 @@ def setups(models: Path) -> dict[str, tuple[str, dict]]:
     paper = {"text_encoder_name": distilbert, "pretrained_backbone_weights": None}
     return {
         "discrete (paper size)": ("discrete", paper),
-        "discrete (paper size, DDIM-5)": ("discrete", {**paper, "num_inference_steps": 5}),
-        "discrete (paper size, use_amp)": ("discrete", {**paper, "use_amp": True}),
-        "discrete (paper size, DDIM-5, use_amp)": ("discrete", {**paper, "num_inference_steps": 5, "use_amp": True}),
+        "discrete (paper size + DDIM-5)": ("discrete", {**paper, "num_inference_steps": 5}),
+        "discrete (paper size + use_amp)": ("discrete", {**paper, "use_amp": True}),
+        "discrete (paper size + DDIM-5 + use_amp)": ("discrete", {**paper, "num_inference_steps": 5, "use_amp": True}),
         "discrete (paper size + ResNet18)": ("discrete", {"text_encoder_name": distilbert,
                                                          "pretrained_backbone_weights": None,
                                                          "vision_backbone": "resnet18"}),  # diffusion's backbone
@@ -68,7 +68,7 @@ def setups(models: Path) -> dict[str, tuple[str, dict]]:
                                               "num_inference_steps": 10}),
         "multi_task_dit (default)": ("multi_task_dit", {"text_encoder_name": clip, "vision_encoder_name": clip}),
         "act (default)": ("act", {"pretrained_backbone_weights": None}),
-        "act (default, use_amp)": ("act", {"pretrained_backbone_weights": None, "use_amp": True}),
+        "act (default + use_amp)": ("act", {"pretrained_backbone_weights": None, "use_amp": True}),
     }
 
 

@@ -79,14 +79,14 @@ def test_inference_settings_are_held_against_the_peers_and_amp_against_acts_amp(
     rows = [
         {**common, "setup": "diffusion (default, DDPM-100)", "per_action_ms": 1000.0},
         {**common, "setup": "act (default)", "per_action_ms": 2.0},
-        {**common, "setup": "act (default, use_amp)", "per_action_ms": 1.0, "use_amp": True},
-        {**common, "setup": "discrete (paper size, DDIM-5)", "per_action_ms": 20.0, "use_amp": False},
-        {**common, "setup": "discrete (paper size, use_amp)", "per_action_ms": 5.0, "use_amp": True},
+        {**common, "setup": "act (default + use_amp)", "per_action_ms": 1.0, "use_amp": True},
+        {**common, "setup": "discrete (paper size + DDIM-5)", "per_action_ms": 20.0, "use_amp": False},
+        {**common, "setup": "discrete (paper size + use_amp)", "per_action_ms": 5.0, "use_amp": True},
     ]
     md = speed_table(rows)
-    assert ("- `discrete (paper size, DDIM-5)`, per executed action: **50.0x** faster than default Diffusion Policy "
+    assert ("- `discrete (paper size + DDIM-5)`, per executed action: **50.0x** faster than default Diffusion Policy "
             "(missed); **10.0x** ACT's time (missed).") in md
-    assert ("- `discrete (paper size, use_amp)`, per executed action: **200.0x** faster than default Diffusion "
+    assert ("- `discrete (paper size + use_amp)`, per executed action: **200.0x** faster than default Diffusion "
             "Policy (met); **2.5x** ACT's time (met); **5.0x** ACT with `use_amp`'s time (missed).") in md
 
 
