@@ -17,6 +17,9 @@ speeds up stage-2 training (BENCHMARKS.md, "Our own bottlenecks"). The upsamplin
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import torch
 import torch.nn.functional as F  # noqa: N812
 from diffusers.schedulers.scheduling_ddim import DDIMScheduler
@@ -38,6 +41,8 @@ class GemmConv1d(nn.Conv1d):
     keep the stock convolution (their kernels were not measured to be slow here).
     """
 
+    weight_matrix: Tensor | None = None  # set by `gemm_weights_cast_once` for the duration of one DDIM chunk
+
     def forward(self, x: Tensor) -> Tensor:
         """x: (B, in_channels, T) -> (B, out_channels, T_out)."""
         if x.device.type != "cpu":
@@ -46,7 +51,8 @@ class GemmConv1d(nn.Conv1d):
         windows = F.pad(x, (pad, pad)).unfold(2, k, stride)  # (B, C_in, T_out, k)
         b, c_in, t_out, _ = windows.shape
         windows = windows.permute(0, 2, 1, 3).reshape(b, t_out, c_in * k)
-        return F.linear(windows, self.weight.reshape(self.out_channels, -1), self.bias).transpose(1, 2)
+        matrix = self.weight_matrix if self.weight_matrix is not None else self.weight.reshape(self.out_channels, -1)
+        return F.linear(windows, matrix, self.bias).transpose(1, 2)
 
 
 class GemmConvTranspose1d(nn.ConvTranspose1d):
@@ -58,6 +64,8 @@ class GemmConvTranspose1d(nn.ConvTranspose1d):
     and output (to float rounding) as the layer it replaces; other devices keep the stock kernel.
     """
 
+    weight_matrix: Tensor | None = None  # set by `gemm_weights_cast_once` for the duration of one DDIM chunk
+
     def forward(self, x: Tensor, output_size: list[int] | None = None) -> Tensor:
         """x: (B, in_channels, T) -> (B, out_channels, (T - 1) * stride - 2 * padding + kernel_size)."""
         if x.device.type != "cpu" or output_size is not None:
@@ -65,10 +73,35 @@ class GemmConvTranspose1d(nn.ConvTranspose1d):
         (k,), (stride,), (pad,) = self.kernel_size, self.stride, self.padding
         b, c_in, t = x.shape
         t_out = (t - 1) * stride - 2 * pad + k
-        columns = torch.matmul(x.transpose(1, 2), self.weight.reshape(c_in, -1)).transpose(1, 2)  # (B, C_out*k, T)
+        matrix = self.weight_matrix if self.weight_matrix is not None else self.weight.reshape(c_in, -1)
+        columns = torch.matmul(x.transpose(1, 2), matrix).transpose(1, 2)  # (B, C_out*k, T)
         y = F.fold(columns, output_size=(1, t_out), kernel_size=(1, k), stride=(1, stride), padding=(0, pad))
         y = y.squeeze(2)
         return y if self.bias is None else y + self.bias[None, :, None]
+
+
+@contextmanager
+def gemm_weights_cast_once(module: nn.Module) -> Iterator[None]:
+    """Under CPU autocast (`--policy.use_amp=true`), each GEMM convolution's weight matrix is cast to the autocast
+    dtype once for the duration instead of at every call.
+
+    Why: autocast reuses a cast only for leaf parameters, and the matrix is a reshape of one, so at batch 1 every DDIM
+    step would re-read the float32 weights to cast them (measured: DDIM-10 denoising slower in bf16 than in float32).
+    The values are the ones autocast's own cast gives. Outside autocast, or off CPU, nothing changes.
+    """
+    if not torch.is_autocast_enabled("cpu"):
+        yield
+        return
+    dtype = torch.get_autocast_dtype("cpu")
+    convs = [m for m in module.modules() if isinstance(m, (GemmConv1d, GemmConvTranspose1d))]
+    try:
+        for m in convs:
+            rows = m.out_channels if isinstance(m, GemmConv1d) else m.in_channels
+            m.weight_matrix = m.weight.reshape(rows, -1).to(dtype)
+        yield
+    finally:
+        for m in convs:
+            m.weight_matrix = None
 
 
 def use_gemm_convs_(module: nn.Module) -> nn.Module:
@@ -289,7 +322,8 @@ class LatentDiffusion(nn.Module):
         x = noise.to(dtype) if noise is not None else torch.randn(shape, device=global_cond.device, dtype=dtype)
         film = self.denoiser.observation_film(global_cond)
         self.noise_scheduler.set_timesteps(self.config.num_inference_steps)
-        for t in self.noise_scheduler.timesteps:
-            ts = torch.full((b,), int(t), device=x.device, dtype=torch.long)
-            x = self.noise_scheduler.step(self.denoiser(x, ts, film=film).to(dtype), t, x).prev_sample
+        with gemm_weights_cast_once(self.denoiser):
+            for t in self.noise_scheduler.timesteps:
+                ts = torch.full((b,), int(t), device=x.device, dtype=torch.long)
+                x = self.noise_scheduler.step(self.denoiser(x, ts, film=film).to(dtype), t, x).prev_sample
         return x * self.latent_std + self.latent_mean

@@ -8,6 +8,7 @@ from lerobot_discrete_policy.latent_diffusion import (
     GemmConvTranspose1d,
     LatentDiffusion,
     LatentUnet1d,
+    gemm_weights_cast_once,
     use_gemm_convs_,
 )
 
@@ -111,6 +112,22 @@ def test_unet_runs_every_conv1d_as_gemm_with_the_weights_and_random_stream_of_st
         assert torch.equal(p, q), name
     z, t, cond = torch.randn(1, 8, 8), torch.tensor([7]), torch.randn(1, 10)
     torch.testing.assert_close(unet(z, t, cond), stock(z, t, cond))
+
+
+def test_weights_cast_once_under_autocast_give_autocasts_own_result_and_are_dropped_after():
+    unet = LatentUnet1d(latent_dim=8, n_latent=8, global_cond_dim=10, down_dims=[16, 32, 64], kernel_size=5,
+                        n_groups=8, step_embed_dim=16, use_film_scale_modulation=True).eval()
+    z, t, cond = torch.randn(2, 8, 8), torch.tensor([7, 50]), torch.randn(2, 10)
+    convs = [m for m in unet.modules() if isinstance(m, (GemmConv1d, GemmConvTranspose1d))]
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        per_call = unet(z, t, cond)
+        with gemm_weights_cast_once(unet):
+            assert all(m.weight_matrix.dtype == torch.bfloat16 for m in convs)
+            once = unet(z, t, cond)
+    assert torch.equal(once, per_call) and per_call.dtype == torch.bfloat16
+    assert all(m.weight_matrix is None for m in convs)
+    with gemm_weights_cast_once(unet):  # no autocast: nothing is cast
+        assert all(m.weight_matrix is None for m in convs)
 
 
 def test_gemm_conv_refuses_what_it_cannot_compute():
