@@ -20,10 +20,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import shlex
 import shutil
-import subprocess
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
@@ -31,7 +29,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "examples"))
 
-from benchmark_success import per_task_success, row_run_folder, run_logged  # noqa: E402
+from benchmark_success import machine, per_task_success, repo_commit, row_run_folder, run_logged  # noqa: E402
 
 
 def setting_eval_cmd(eval_cmd: str, name: str, flags: list[str]) -> list[str]:
@@ -69,8 +67,7 @@ def main() -> None:
                 map(json.loads, args.out.read_text().splitlines())}
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": str(args.threads),
            "MKL_NUM_THREADS": str(args.threads)}
-    commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True).stdout.strip()
+    commit = repo_commit()
     for row in sorted(rows, key=lambda r: r["seed"]):
         run_dir = row_run_folder(args.results.parent, row)
         if run_dir is None:
@@ -92,7 +89,7 @@ def main() -> None:
                 "mean_success": sum(per_task.values()) / len(per_task), "recorded_mean_success": row["mean_success"],
                 "eval_s": round(eval_s, 1), "threads": args.threads, "eval_cmd": shlex.join(cmd),
                 "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-                "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU",
+                "machine": machine(),
                 "commit": commit, "load_avg_15min": round(os.getloadavg()[2], 2),
             }
             with args.out.open("a") as f:

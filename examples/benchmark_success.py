@@ -144,6 +144,17 @@ def ensure_dataset(root: Path, tasks: str, episodes: int, full: bool, tier: str 
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
 
 
+def repo_commit() -> str:
+    """This checkout's short HEAD commit, recorded with every result line."""
+    return subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
+                          text=True).stdout.strip()
+
+
+def machine() -> str:
+    """The machine a result line was measured on, in the words BENCHMARKS.md prints."""
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU"
+
+
 def run_logged(cmd: list[str], log: Path, env: dict) -> float:
     start = time.perf_counter()
     with open(log, "w") as f:
@@ -216,8 +227,7 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
         f"--eval.n_episodes={args.eval_episodes}", f"--eval.batch_size={args.eval_episodes}",
         "--eval.use_async_envs=false", f"--seed={EVAL_SEED}", f"--output_dir={eval_dir}",
     ]
-    commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True).stdout.strip()  # the code that runs, not what HEAD is when it ends
+    commit = repo_commit()  # the code that runs, not what HEAD is when it ends
     # A finished training is kept (train_done.json beside it) when only its evaluation failed: a re-run evaluates it.
     done_marker = run_dir / "train_done.json"
     trained = json.loads(done_marker.read_text()) if done_marker.exists() else None
@@ -246,7 +256,7 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
         "train_s": trained["train_s"], "eval_s": round(eval_s, 1), "threads": args.threads, "jobs": args.jobs,
         "train_cmd": shlex.join(train_cmd), "eval_cmd": shlex.join(eval_cmd),
         "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU",
+        "machine": machine(),
         "commit": trained["commit"], "load_avg_15min": round(load, 2),
     }
 
