@@ -29,17 +29,20 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "examples"))
 
-from benchmark_success import machine, per_task_success, repo_commit, row_run_folder, run_logged  # noqa: E402
+from benchmark_success import (  # noqa: E402
+    machine, per_task_success, repo_commit, row_run_folder, run_env, run_logged,
+)
 
 
-def setting_eval_cmd(eval_cmd: str, name: str, flags: list[str]) -> list[str]:
-    """The row's recorded lerobot-eval command with `flags` added and its output folder `eval` -> `eval_<name>`."""
+def setting_eval_cmd(eval_cmd: str, name: str, flags: list[str]) -> tuple[list[str], Path]:
+    """The row's recorded lerobot-eval command with `flags` added and its output folder `eval` -> `eval_<name>`;
+    and that folder."""
     cmd = shlex.split(eval_cmd)
     out = [i for i, a in enumerate(cmd) if a.startswith("--output_dir=")]
     if len(out) != 1 or not cmd[out[0]].endswith("/eval"):
         raise ValueError(f"Expected one --output_dir=<run>/eval in the row's eval command, got: {eval_cmd}")
     cmd[out[0]] = f"{cmd[out[0]]}_{name}"
-    return cmd + flags
+    return cmd + flags, Path(cmd[out[0]].partition("=")[2])
 
 
 def main() -> None:
@@ -65,8 +68,7 @@ def main() -> None:
     if args.out.exists():
         done = {(r["policy"], r["tasks"], r["steps"], r["seed"], r["setting"]) for r in
                 map(json.loads, args.out.read_text().splitlines())}
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": str(args.threads),
-           "MKL_NUM_THREADS": str(args.threads)}
+    env = run_env(args.threads)
     commit = repo_commit()
     for row in sorted(rows, key=lambda r: r["seed"]):
         run_dir = row_run_folder(args.results.parent, row)
@@ -77,8 +79,7 @@ def main() -> None:
             name, _, flags = setting.partition("=")
             if (row["policy"], row["tasks"], row["steps"], row["seed"], name) in done:
                 continue
-            cmd = setting_eval_cmd(row["eval_cmd"], name, shlex.split(flags))
-            eval_dir = Path(cmd[[a.startswith("--output_dir=") for a in cmd].index(True)].partition("=")[2])
+            cmd, eval_dir = setting_eval_cmd(row["eval_cmd"], name, shlex.split(flags))
             if eval_dir.exists():  # an interrupted evaluation: lerobot-eval would refuse the folder
                 shutil.rmtree(eval_dir)
             eval_s = run_logged(cmd, run_dir / f"eval_{name}.log", env)

@@ -59,9 +59,7 @@ def setups(models: Path) -> dict[str, tuple[str, dict]]:
         "discrete (paper size + DDIM-5)": ("discrete", {**paper, "num_inference_steps": 5}),
         "discrete (paper size + use_amp)": ("discrete", {**paper, "use_amp": True}),
         "discrete (paper size + DDIM-5 + use_amp)": ("discrete", {**paper, "num_inference_steps": 5, "use_amp": True}),
-        "discrete (paper size + ResNet18)": ("discrete", {"text_encoder_name": distilbert,
-                                                         "pretrained_backbone_weights": None,
-                                                         "vision_backbone": "resnet18"}),  # diffusion's backbone
+        "discrete (paper size + ResNet18)": ("discrete", {**paper, "vision_backbone": "resnet18"}),  # as diffusion
         "discrete (CPU flag set)": ("discrete", {"text_encoder_name": minilm, **CPU_FLAGS}),
         "diffusion (default, DDPM-100)": ("diffusion", {"pretrained_backbone_weights": None}),
         "diffusion (DDIM-10)": ("diffusion", {"pretrained_backbone_weights": None, "noise_scheduler_type": "DDIM",

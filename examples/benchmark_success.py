@@ -155,6 +155,11 @@ def machine() -> str:
     return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU"
 
 
+def run_env(threads: int) -> dict[str, str]:
+    """The environment of each lerobot-train / lerobot-eval run: offline, `threads` torch threads."""
+    return {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
+
+
 def run_logged(cmd: list[str], log: Path, env: dict) -> float:
     start = time.perf_counter()
     with open(log, "w") as f:
@@ -207,8 +212,7 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
             name: str) -> dict:
     run_dir = run_folder(args.out, tasks, name, args.steps, seed)
     train_dir, eval_dir = run_dir / "train", run_dir / "eval"
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": str(args.threads),
-           "MKL_NUM_THREADS": str(args.threads)}
+    env = run_env(args.threads)
     full = full_state(policy, args.tier)
     train_cmd = [
         "lerobot-train", *policy_flags(policy, args.steps, clip_dir, args.tier, args.image_size), *extra,
