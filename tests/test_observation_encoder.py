@@ -22,6 +22,24 @@ def test_film_backbone_at_init_computes_the_plain_backbone(name):
     assert torch.allclose(with_film(images, torch.randn(2, 6)), without(images, None))
 
 
+def test_backbone_runs_channels_last_and_gives_the_default_layouts_features():
+    torch.manual_seed(0)
+    bb = FiLMVisionBackbone("efficientnet_b0", None, cond_dim=4).eval()
+    for film in bb.films:
+        torch.nn.init.normal_(film.proj.weight, std=0.1)
+    seen = []
+    bb.stem.register_forward_hook(lambda m, inp, out: seen.append(inp[0].is_contiguous(memory_format=torch.channels_last)))
+    images, cond = torch.rand(2, 3, 64, 64), torch.randn(2, 4)
+    out = bb(images, cond)
+    assert seen == [True]
+    x = bb.stem((images - bb.mean) / bb.std)  # the same layers in the default (NCHW) layout
+    for stage, film in zip(bb.stages, bb.films):
+        x = film(stage(x), cond)
+    reference = bb.head(x)
+    assert reference.is_contiguous() and torch.allclose(out, reference, atol=1e-5)
+    assert all(p.is_contiguous() for p in bb.parameters())  # safetensors can save them
+
+
 def test_film_makes_features_depend_on_language_once_trained():
     bb = FiLMVisionBackbone("resnet18", None, cond_dim=4).eval()
     for film in bb.films:
