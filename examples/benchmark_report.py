@@ -382,16 +382,16 @@ def before_after_table(before: list[dict], after: list[dict]) -> str:
                                           f"{r['per_action_ms']:.1f}",
                                           *(f"{r['inference_breakdown_ms'][k]:.0f}" for k in parts)]) + " |")
     out.append("")
-    key = "DDIM denoising"
     for setup, rows in chains.items():
         for b, a in zip(rows, rows[1:]):
             if not _same_session(b["date"], a["date"]):
                 continue  # another session of the machine class: its speed differs by more than the change
-            if key in b.get("inference_breakdown_ms", {}) and key in a.get("inference_breakdown_ms", {}):
-                x, y = b["inference_breakdown_ms"][key], a["inference_breakdown_ms"][key]
-                out.append(f"- {setup}, `{b.get('commit', '?')}` -> `{a.get('commit', '?')}` ({b['date']} -> "
-                           f"{a['date']}): DDIM denoising {x:.0f} -> {y:.0f} ms per chunk ({100 * (y - x) / x:+.0f} %), "
-                           f"chunk {b['chunk_p50_ms']:.0f} -> {a['chunk_p50_ms']:.0f} ms.")
+            # every part of the chunk, so a change in one is read beside the run-to-run drift of the others
+            changes = [f"{k} {x:.0f} -> {y:.0f} ms ({100 * (y - x) / x:+.0f} %)" for k in parts
+                       if max(x := b["inference_breakdown_ms"][k], y := a["inference_breakdown_ms"][k]) >= 5]
+            out.append(f"- {setup}, `{b.get('commit', '?')}` -> `{a.get('commit', '?')}` ({b['date']} -> "
+                       f"{a['date']}): " + ", ".join([*changes, f"chunk {b['chunk_p50_ms']:.0f} -> "
+                                                     f"{a['chunk_p50_ms']:.0f} ms"]) + ".")
     commands = {}
     for b in sorted(before, key=lambda r: r["date"]):
         commands.setdefault(b["command"], b["date"])
@@ -945,7 +945,7 @@ def main() -> None:
     if before_after_md:
         before_after_md = (
             "### Our own bottlenecks, before -> after\n\nThe breakdown above puts most of a paper-size chunk in DDIM "
-            "denoising. Four changes, each exact (tested against the computation it replaces): (1) each UNet block's "
+            "denoising. Five changes, each exact (tested against the computation it replaces): (1) each UNet block's "
             "FiLM layer reads [step embedding, observation] and the observation part (42 % of the UNet's weights at "
             "the paper size) is the same at every DDIM step; it is computed once per chunk "
             "(`FiLMResidualBlock1d.observation_film`, from `21282b1`). (2) The UNet's 1-D convolutions run as unfold + "
@@ -954,7 +954,9 @@ def main() -> None:
             "upsampling `ConvTranspose1d` layers (`GemmConvTranspose1d`: one matrix multiply + `F.fold`, from "
             "`d4328a8`), which ran in `slow_conv_transpose2d`. (4) Under `use_amp` (bf16 autocast) each of those GEMMs' "
             "weight matrices is cast once per chunk, not at every DDIM step (`gemm_weights_cast_once`, from "
-            "`35482f9`): autocast reuses casts of leaf parameters only, and the matrix is a reshape of one. The "
+            "`35482f9`): autocast reuses casts of leaf parameters only, and the matrix is a reshape of one. (5) The "
+            "observation encoder's vision backbone runs on channels-last activations (from `8ba4cb5`): oneDNN's CPU "
+            "convolutions are faster on them (EfficientNet-B3, batch 1, 224 x 224: 56 -> 50 ms in an interleaved A/B). The "
             "frozen text encoder "
             "was already cached per instruction. Rows hours apart ran on different sessions of this machine class, "
             "whose speed differs by more than these changes (`21282b1` -> `1a48e12` changed no package code), so "

@@ -281,8 +281,8 @@ def test_before_after_chains_each_setups_older_commits_oldest_first():
     assert lines[first + 2] == "| discrete (paper size) | `ccc` | 2026-12-16 11:10 UTC | 200 | 20.0 | 90 | 100 |"
     # aaa and bbb ran on different days (machine sessions): no change is computed between them
     assert "`aaa` -> `bbb`" not in md
-    assert ("`bbb` -> `ccc` (2026-12-16 11:00 UTC -> 2026-12-16 11:10 UTC): DDIM denoising 150 -> 100 ms per chunk "
-            "(-33 %)") in md
+    assert ("`bbb` -> `ccc` (2026-12-16 11:00 UTC -> 2026-12-16 11:10 UTC): observation encoder 90 -> 90 ms (+0 %), "
+            "DDIM denoising 150 -> 100 ms (-33 %), chunk 250 -> 200 ms.") in md
     assert "act (default)" not in md and "PYTHONPATH=/tmp/old" in md and "PYTHONPATH=/tmp/b x" in md
     assert before_after_table(before, []) == ""
 
