@@ -36,6 +36,9 @@ PEER_NOTES = {
     "discrete:x0_exec4": "as `discrete:x0` + `--policy.n_action_steps=4`: re-plans every 4 actions, not 8",
     "discrete:x0_s1half": "as `discrete:x0` with `--policy.vqvae_steps` half the steps, not a third: half of "
                           "training is stage 1 (the VQ-VAE)",
+    "discrete:x0_s1half_aug": "as `discrete:x0_s1half` + `--dataset.image_transforms.enable=true`: LeRobot's own "
+                              "image augmentation (per sample up to 3 of brightness, contrast, saturation, hue, "
+                              "sharpness and a small affine shift); the peers' rows train without it",
     "discrete:x0_sep": "as `discrete:x0` + `--policy.separate_denoiser_encoder=true` (the denoiser's own observation "
                        "encoder, backbone included, trains in stage 2)",
     "diffusion": "no language input",
