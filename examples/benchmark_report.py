@@ -56,6 +56,7 @@ ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 # `ABLATION_BASE` on every set both were run on (half of the short CPU budgets in stage 1). The ablations and
 # variants stay measured against `ABLATION_BASE`, the configuration they were run beside.
 HEADLINE = "discrete:x0_s1half"
+TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
 ABLATION_FACTORS = [
@@ -130,7 +131,7 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
             out.append("")
             for ours in (p for p in summary[key] if not is_peer(p)):
                 gap, _, best = _margin(summary[key], ours)
-                target = "meets" if gap >= 10 else "misses"
+                target = "meets" if gap >= TARGET_MARGIN else "misses"
                 out.append(f"`{ours}` minus the best peer (`{best}`): **{gap:+.1f} points** ({target} the "
                            "+10-point target).")
             out.append("")
@@ -210,7 +211,7 @@ def scaling_plot(rows: list[dict], summary: dict, path: Path) -> Path | None:
         for ratio, points in equal_update_margins(summary, chain, tasks_of).items():
             right.plot([n for n, _, _, _ in points], [g for _, _, g, _ in points], marker="s", linestyle="--",
                        label=f"{ratio:.0f} steps per task")
-        right.axhline(10, color="grey", linewidth=0.8, linestyle=":")
+        right.axhline(TARGET_MARGIN, color="grey", linewidth=0.8, linestyle=":")
         right.set_xlabel("number of tasks")
         right.set_ylabel(f"{HEADLINE} minus best peer (points)")
         if right.get_legend_handles_labels()[0]:  # a chain with one policy's rows so far has no margin to plot
@@ -724,21 +725,20 @@ def _difference(a: tuple, b: tuple) -> tuple[float, float | None]:
 def headline_table(summary: dict) -> tuple[str, str]:
     """`HEADLINE` against the best peer on every (tier, set, budget) both were run on, judged against the issue's
     +10-point target; and a one-line verdict (for the README)."""
-    keys = [k for k in sorted(summary, key=lambda k: (k[0], k[2], k[1])) if _margin(summary[k]) is not None]
-    if not keys:
+    margins = {k: m for k in sorted(summary, key=lambda k: (k[0], k[2], k[1])) if (m := _margin(summary[k]))}
+    if not margins:
         return f"No `{HEADLINE}` run beside a peer yet.\n", ""
     out = [f"| tier | set | steps | `{HEADLINE}` (seeds) | best peer (seeds) | margin | two standard errors | "
-           "+10-point target |", "|---|---|---|---|---|---|---|---|"]
-    met = 0
-    for k in keys:
-        gap, se, best = _margin(summary[k])
-        met += gap >= 10
+           f"+{TARGET_MARGIN}-point target |", "|---|---|---|---|---|---|---|---|"]
+    for k, (gap, se, best) in margins.items():
         (ours, _, n), (peer, _, n_peer) = summary[k][HEADLINE], summary[k][best]
         out.append(f"| {k[0]} | `{k[1]}` | {k[2]} | {ours:.1f} ({n}) | `{best}` {peer:.1f} ({n_peer}) | "
-                   f"**{gap:+.1f}** | {'' if se is None else f'{2 * se:.1f}'} | {'met' if gap >= 10 else 'missed'} |")
-    verdict = (f"`{HEADLINE}` meets the +10-point target over the best peer on {met} of {len(keys)} (tier, set, "
-               f"budget) pairs; missed on: " + (", ".join(f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k in keys
-                                                 if _margin(summary[k])[0] < 10) or "none") + ".")
+                   f"**{gap:+.1f}** | {'' if se is None else f'{2 * se:.1f}'} | "
+                   f"{'met' if gap >= TARGET_MARGIN else 'missed'} |")
+    missed = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k, (gap, _, _) in margins.items() if gap < TARGET_MARGIN]
+    verdict = (f"`{HEADLINE}` meets the +{TARGET_MARGIN}-point target over the best peer on "
+               f"{len(margins) - len(missed)} of {len(margins)} (tier, set, budget) pairs; missed on: "
+               + (", ".join(missed) or "none") + ".")
     return "\n".join([*out, "", verdict]) + "\n", verdict
 
 
