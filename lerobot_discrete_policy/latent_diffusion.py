@@ -43,6 +43,10 @@ class GemmConv1d(nn.Conv1d):
 
     weight_matrix: Tensor | None = None  # set by `gemm_weights_cast_once` for the duration of one DDIM chunk
 
+    def gemm_matrix(self) -> Tensor:
+        """The weight as the GEMM's matrix: (out_channels, in_channels * kernel_size)."""
+        return self.weight.reshape(self.out_channels, -1)
+
     def forward(self, x: Tensor) -> Tensor:
         """x: (B, in_channels, T) -> (B, out_channels, T_out)."""
         if x.device.type != "cpu":
@@ -51,7 +55,7 @@ class GemmConv1d(nn.Conv1d):
         windows = F.pad(x, (pad, pad)).unfold(2, k, stride)  # (B, C_in, T_out, k)
         b, c_in, t_out, _ = windows.shape
         windows = windows.permute(0, 2, 1, 3).reshape(b, t_out, c_in * k)
-        matrix = self.weight_matrix if self.weight_matrix is not None else self.weight.reshape(self.out_channels, -1)
+        matrix = self.weight_matrix if self.weight_matrix is not None else self.gemm_matrix()
         return F.linear(windows, matrix, self.bias).transpose(1, 2)
 
 
@@ -66,6 +70,10 @@ class GemmConvTranspose1d(nn.ConvTranspose1d):
 
     weight_matrix: Tensor | None = None  # set by `gemm_weights_cast_once` for the duration of one DDIM chunk
 
+    def gemm_matrix(self) -> Tensor:
+        """The weight as the GEMM's matrix: (in_channels, out_channels * kernel_size)."""
+        return self.weight.reshape(self.in_channels, -1)
+
     def forward(self, x: Tensor, output_size: list[int] | None = None) -> Tensor:
         """x: (B, in_channels, T) -> (B, out_channels, (T - 1) * stride - 2 * padding + kernel_size)."""
         if x.device.type != "cpu" or output_size is not None:
@@ -73,7 +81,7 @@ class GemmConvTranspose1d(nn.ConvTranspose1d):
         (k,), (stride,), (pad,) = self.kernel_size, self.stride, self.padding
         b, c_in, t = x.shape
         t_out = (t - 1) * stride - 2 * pad + k
-        matrix = self.weight_matrix if self.weight_matrix is not None else self.weight.reshape(c_in, -1)
+        matrix = self.weight_matrix if self.weight_matrix is not None else self.gemm_matrix()
         columns = torch.matmul(x.transpose(1, 2), matrix).transpose(1, 2)  # (B, C_out*k, T)
         y = F.fold(columns, output_size=(1, t_out), kernel_size=(1, k), stride=(1, stride), padding=(0, pad))
         y = y.squeeze(2)
@@ -96,8 +104,7 @@ def gemm_weights_cast_once(module: nn.Module) -> Iterator[None]:
     convs = [m for m in module.modules() if isinstance(m, (GemmConv1d, GemmConvTranspose1d))]
     try:
         for m in convs:
-            rows = m.out_channels if isinstance(m, GemmConv1d) else m.in_channels
-            m.weight_matrix = m.weight.reshape(rows, -1).to(dtype)
+            m.weight_matrix = m.gemm_matrix().to(dtype)
         yield
     finally:
         for m in convs:
