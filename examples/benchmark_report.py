@@ -262,7 +262,7 @@ def speed_table(rows: list[dict]) -> str:
         if "inference_breakdown_ms" in r:
             parts = ", ".join(f"{k} {v:.0f} ms" for k, v in r["inference_breakdown_ms"].items())
             lines.append(f"- {r['setup']}, one chunk: {parts}.")
-    lines += speed_floors(ours, ddpm, act)
+    lines += speed_floors(ours, ddpm, act, [r for r in rows if r["setup"] in INFERENCE_SETUPS])
     runs: dict[str, list[dict]] = {}
     for r in rows:  # rows appended by separate runs of the script each name their own run
         runs.setdefault(r["command"], []).append(r)
@@ -274,8 +274,8 @@ def speed_table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-INFERENCE_SETUPS = ("discrete (paper size + DDIM-5)", "discrete (paper size + use_amp)",
-                    "discrete (paper size + DDIM-5 + use_amp)")  # benchmark_speed.py's paper size, other inference
+INFERENCE_SETUPS = ("discrete (paper size + DDIM-5)", "discrete (paper size + int8_inference)",
+                    "discrete (paper size + use_amp)", "discrete (paper size + DDIM-5 + use_amp)")  # benchmark_speed.py's paper size, other inference
 
 
 def inference_setting_ratios(rows: list[dict], ddpm: dict | None, act: dict | None, act_amp: dict | None) -> list[str]:
@@ -329,22 +329,30 @@ def inference_settings_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def speed_floors(ours: dict | None, ddpm: dict | None, act: dict | None) -> list[str]:
-    """What bounds paper-size inference on this machine, from the measured row: the bullets for BENCHMARKS.md."""
+def ddim_floor_line(row: dict) -> str | None:
+    """What memory bandwidth allows DDIM at batch 1, from a measured row (None for rows of older runs)."""
+    if not {"memory_read_GBps", "denoiser_params_M", "denoiser_once_per_chunk_params_M"} <= row.keys():
+        return None
+    once, steps = row["denoiser_once_per_chunk_params_M"], row["ddim_steps"]
+    int8 = row.get("denoiser_int8_params_M", 0.0)
+    per_step = row["denoiser_params_M"] - once
+    gb = ((per_step - int8) * 4 + int8) * steps * 1e6 / 1e9 + once * 4e6 / 1e9
+    floor_ms = 1000 * gb / row["memory_read_GBps"]
+    weights = (f"{per_step:.1f} M weights ({int8:.1f} M of them int8, the rest float32)" if int8
+               else f"{per_step:.1f} M float32 weights")
+    return (f"- `{row['setup']}`: DDIM at batch 1 reads the denoiser's weights from memory: {weights} at each of "
+            f"{steps} steps plus {once:.1f} M once per chunk (the FiLM terms) = {gb:.2f} GB per chunk, which at "
+            f"this machine's memory read bandwidth ({row['memory_read_GBps']:.1f} GB/s, a `sum` over 1 GiB) takes "
+            f"at least {floor_ms:.0f} ms; measured {row['inference_breakdown_ms']['DDIM denoising']:.0f} ms.")
+
+
+def speed_floors(ours: dict | None, ddpm: dict | None, act: dict | None, others: list[dict] = ()) -> list[str]:
+    """What bounds paper-size inference on this machine, from the measured rows (`ours`, then `others` under other
+    inference settings): the bullets for BENCHMARKS.md."""
     if not ours or "inference_breakdown_ms" not in ours:
         return []
     parts, n = ours["inference_breakdown_ms"], ours["n_action_steps"]
-    lines = []
-    if {"memory_read_GBps", "denoiser_params_M", "denoiser_once_per_chunk_params_M"} <= ours.keys():
-        once, steps = ours["denoiser_once_per_chunk_params_M"], ours["ddim_steps"]
-        per_step = ours["denoiser_params_M"] - once
-        gb = (per_step * steps + once) * 1e6 * 4 / 1e9
-        floor_ms = 1000 * gb / ours["memory_read_GBps"]
-        lines.append(f"- DDIM at batch 1 reads the denoiser's weights from memory: {per_step:.1f} M float32 weights at "
-                     f"each of {steps} steps plus {once:.1f} M once per chunk (the observation's FiLM terms) = "
-                     f"{gb:.2f} GB per chunk, which at this machine's memory read bandwidth "
-                     f"({ours['memory_read_GBps']:.1f} GB/s, a `sum` over 1 GiB) takes at least {floor_ms:.0f} ms; "
-                     f"measured {parts['DDIM denoising']:.0f} ms.")
+    lines = [line for r in [ours, *others] if "inference_breakdown_ms" in r and (line := ddim_floor_line(r))]
     rest = sum(v for k, v in parts.items() if k != "DDIM denoising")
     budgets = []
     if ddpm:

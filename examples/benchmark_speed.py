@@ -57,6 +57,7 @@ def setups(models: Path) -> dict[str, tuple[str, dict]]:
     return {
         "discrete (paper size)": ("discrete", paper),
         "discrete (paper size + DDIM-5)": ("discrete", {**paper, "num_inference_steps": 5}),
+        "discrete (paper size + int8_inference)": ("discrete", {**paper, "int8_inference": True}),
         "discrete (paper size + use_amp)": ("discrete", {**paper, "use_amp": True}),
         "discrete (paper size + DDIM-5 + use_amp)": ("discrete", {**paper, "num_inference_steps": 5, "use_amp": True}),
         "discrete (paper size + ResNet18)": ("discrete", {**paper, "vision_backbone": "resnet18"}),  # as diffusion
@@ -252,9 +253,14 @@ def run_one(name: str, models: Path, args) -> dict:
         row["inference_breakdown_ms"] = discrete_breakdown(policy, pre)
         denoiser = policy.latent_diffusion.denoiser
         row["denoiser_params_M"] = sum(p.numel() for p in denoiser.parameters()) / 1e6
-        # The observation's share of each FiLM layer is applied once per chunk, not at every DDIM step.
+        # Each FiLM layer (observation and step parts) and the step encoder run once per chunk, not at every DDIM
+        # step; with int8_inference the convolutions' weights are read as int8.
         row["denoiser_once_per_chunk_params_M"] = sum(
-            t.numel() for block in denoiser.blocks() for t in block.observation_film_parameters()
+            p.numel() for m in [denoiser.step_encoder, *(block.cond_encoder for block in denoiser.blocks())]
+            for p in m.parameters()
+        ) / 1e6
+        row["denoiser_int8_params_M"] = sum(
+            m.weight.numel() for m in denoiser.modules() if getattr(m, "int8_inference", False)
         ) / 1e6
         row["ddim_steps"] = cfg.num_inference_steps
     profile = discrete_profile(policy, pre) if args.profile and policy_type == "discrete" else None

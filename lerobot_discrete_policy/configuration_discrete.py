@@ -86,6 +86,11 @@ class DiscreteConfig(PreTrainedConfig):
         use_film_scale_modulation: FiLM in the UNet modulates scale and bias (False: bias only).
         num_train_timesteps: DDIM training timesteps.
         num_inference_steps: DDIM denoising steps per predicted chunk.
+        int8_inference: Run the denoiser's convolutions in int8 at inference on CPU (weights quantized per output
+            channel once and cached until they change, activations per call; `lerobot-eval
+            --policy.int8_inference=true` on any checkpoint). Training, other devices and the other components keep
+            float32; the snap to the codebook absorbs the rounding (BENCHMARKS.md: speed, and success of the same
+            checkpoints with and without).
         beta_schedule, beta_start, beta_end: DDIM noise schedule.
         prediction_type: `epsilon` (the paper's objective) or `sample`.
 
@@ -157,6 +162,7 @@ class DiscreteConfig(PreTrainedConfig):
     use_film_scale_modulation: bool = True
     num_train_timesteps: int = 100
     num_inference_steps: int = 10
+    int8_inference: bool = False
     beta_schedule: str = "squaredcos_cap_v2"
     beta_start: float = 0.0001
     beta_end: float = 0.02

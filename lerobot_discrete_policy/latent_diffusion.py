@@ -6,13 +6,15 @@ taken from the first stage-2 batch, because raw codebook vectors are not at the 
 
 Each block's FiLM layer reads `[step embedding, observation]`; the observation part is the larger one (2048 of
 2176 inputs at the paper size with two cameras, 42 % of the UNet's weights) and does not change across DDIM steps,
-so `sample` computes it once per chunk (`observation_film`) instead of once per step.
+so `sample` computes it once per chunk (`observation_film`) instead of once per step; the step part too, for all
+DDIM steps in one matrix multiply (`step_film`), which reads its weights once per chunk instead of once per step.
 
 The UNet's 1-D convolutions run as one matrix multiply over the unfolded token windows (`GemmConv1d`) on CPU: the
 token axis is only 1-16 long, and at batch 1 PyTorch's CPU dispatch sends such inputs to its native im2col path
 (`_slow_conv2d_forward`, 70 % of DDIM time at the paper size); the single GEMM takes 21-26 % off DDIM denoising and
 speeds up stage-2 training (BENCHMARKS.md, "Our own bottlenecks"). The upsampling layers run likewise as one GEMM
 + fold (`GemmConvTranspose1d`): 2x faster per layer, no end-to-end change measurable beyond run-to-run noise.
+With `int8_inference` those GEMMs read int8 weights at inference (`GemmWeights`).
 """
 
 from __future__ import annotations
@@ -34,17 +36,55 @@ from .configuration_discrete import DiscreteConfig
 from .distributed import all_reduce_sum_
 
 
-class GemmConv1d(nn.Conv1d):
+class GemmWeights:
+    """What the two GEMM convolutions share: the weight as the matrix of one `F.linear`, and its int8 form.
+
+    `int8_inference` (set by `use_int8_gemms_`) makes an eval-mode CPU forward read int8 weights: quantized per
+    output channel (symmetric), packed for fbgemm/oneDNN once and reused until the weight changes (an optimizer step
+    or `load_state_dict` bumps its version), with the activations quantized per call (`linear_dynamic`). Why: at
+    batch 1 every DDIM step reads all of the denoiser's weights from memory, and int8 reads a quarter of float32's
+    bytes. Training mode, and other devices, keep float32.
+    """
+
+    weight: Tensor
+    weight_matrix: Tensor | None = None  # set by `gemm_weights_cast_once` for the duration of one DDIM chunk
+    int8_inference: bool = False
+    _int8_weight: tuple[tuple[int, int], torch.ScriptObject] | None = None  # ((version, data_ptr), packed)
+
+    def gemm_matrix(self) -> Tensor:
+        """The weight as the `F.linear` matrix: (out_features, in_features)."""
+        raise NotImplementedError
+
+    def gemm(self, x: Tensor, bias: Tensor | None) -> Tensor:
+        """x: (B, T, in_features) -> (B, T, out_features) = `F.linear(x, gemm_matrix(), bias)`."""
+        if self.int8_inference and not self.training:
+            key = (self.weight._version, self.weight.data_ptr())
+            if self._int8_weight is None or self._int8_weight[0] != key:
+                self._int8_weight = (key, pack_int8_linear(self.gemm_matrix().detach(), bias))
+            return torch.ops.quantized.linear_dynamic(x.float().contiguous(), self._int8_weight[1], True)
+        matrix = self.weight_matrix if self.weight_matrix is not None else self.gemm_matrix()
+        return F.linear(x, matrix, bias)
+
+
+def pack_int8_linear(weight: Tensor, bias: Tensor | None) -> torch.ScriptObject:
+    """(out_features, in_features) float weight -> the packed int8 weight `torch.ops.quantized.linear_dynamic`
+    takes: per-output-channel symmetric scales (a row's largest magnitude maps to 127)."""
+    weight = weight.float().contiguous()
+    scales = (weight.abs().amax(dim=1) / 127).clamp(min=1e-12).double()
+    zero_points = torch.zeros(weight.shape[0], dtype=torch.long)
+    q = torch.quantize_per_channel(weight, scales, zero_points, 0, torch.qint8)
+    return torch.ops.quantized.linear_prepack(q, None if bias is None else bias.detach().float())
+
+
+class GemmConv1d(GemmWeights, nn.Conv1d):
     """`nn.Conv1d` (zero padding, no dilation, one group) computed on CPU as unfold + one `F.linear`.
 
     Same parameters, state-dict keys and output (to float rounding) as the convolution it replaces. Other devices
     keep the stock convolution (their kernels were not measured to be slow here).
     """
 
-    weight_matrix: Tensor | None = None  # set by `gemm_weights_cast_once` for the duration of one DDIM chunk
-
     def gemm_matrix(self) -> Tensor:
-        """The weight as the GEMM's matrix: (out_channels, in_channels * kernel_size)."""
+        """(out_channels, in_channels * kernel_size)."""
         return self.weight.reshape(self.out_channels, -1)
 
     def forward(self, x: Tensor) -> Tensor:
@@ -55,11 +95,10 @@ class GemmConv1d(nn.Conv1d):
         windows = F.pad(x, (pad, pad)).unfold(2, k, stride)  # (B, C_in, T_out, k)
         b, c_in, t_out, _ = windows.shape
         windows = windows.permute(0, 2, 1, 3).reshape(b, t_out, c_in * k)
-        matrix = self.weight_matrix if self.weight_matrix is not None else self.gemm_matrix()
-        return F.linear(windows, matrix, self.bias).transpose(1, 2)
+        return self.gemm(windows, self.bias).transpose(1, 2)
 
 
-class GemmConvTranspose1d(nn.ConvTranspose1d):
+class GemmConvTranspose1d(GemmWeights, nn.ConvTranspose1d):
     """`nn.ConvTranspose1d` (zero padding, no dilation, one group, no output padding) on CPU as one GEMM + fold.
 
     A transposed convolution scatters `x[:, :, s] @ W[:, :, k]` to output position `s * stride - padding + k`;
@@ -68,11 +107,9 @@ class GemmConvTranspose1d(nn.ConvTranspose1d):
     and output (to float rounding) as the layer it replaces; other devices keep the stock kernel.
     """
 
-    weight_matrix: Tensor | None = None  # set by `gemm_weights_cast_once` for the duration of one DDIM chunk
-
     def gemm_matrix(self) -> Tensor:
-        """The weight as the GEMM's matrix: (in_channels, out_channels * kernel_size)."""
-        return self.weight.reshape(self.in_channels, -1)
+        """(out_channels * kernel_size, in_channels): a transposed view of the weight."""
+        return self.weight.reshape(self.in_channels, -1).T
 
     def forward(self, x: Tensor, output_size: list[int] | None = None) -> Tensor:
         """x: (B, in_channels, T) -> (B, out_channels, (T - 1) * stride - 2 * padding + kernel_size)."""
@@ -81,8 +118,7 @@ class GemmConvTranspose1d(nn.ConvTranspose1d):
         (k,), (stride,), (pad,) = self.kernel_size, self.stride, self.padding
         b, c_in, t = x.shape
         t_out = (t - 1) * stride - 2 * pad + k
-        matrix = self.weight_matrix if self.weight_matrix is not None else self.gemm_matrix()
-        columns = torch.matmul(x.transpose(1, 2), matrix).transpose(1, 2)  # (B, C_out*k, T)
+        columns = self.gemm(x.transpose(1, 2), None).transpose(1, 2)  # (B, C_out*k, T)
         y = F.fold(columns, output_size=(1, t_out), kernel_size=(1, k), stride=(1, stride), padding=(0, pad))
         y = y.squeeze(2)
         return y if self.bias is None else y + self.bias[None, :, None]
@@ -101,7 +137,7 @@ def gemm_weights_cast_once(module: nn.Module) -> Iterator[None]:
         yield
         return
     dtype = torch.get_autocast_dtype("cpu")
-    convs = [m for m in module.modules() if isinstance(m, (GemmConv1d, GemmConvTranspose1d))]
+    convs = [m for m in module.modules() if isinstance(m, GemmWeights) and not m.int8_inference]
     try:
         for m in convs:
             m.weight_matrix = m.gemm_matrix().to(dtype)
@@ -109,6 +145,14 @@ def gemm_weights_cast_once(module: nn.Module) -> Iterator[None]:
     finally:
         for m in convs:
             m.weight_matrix = None
+
+
+def use_int8_gemms_(module: nn.Module) -> nn.Module:
+    """Makes every GEMM convolution inside `module` run in int8 in eval mode on CPU (`GemmWeights`). Returns it."""
+    for m in module.modules():
+        if isinstance(m, GemmWeights):
+            m.int8_inference = True
+    return module
 
 
 def use_gemm_convs_(module: nn.Module) -> nn.Module:
@@ -135,8 +179,9 @@ def use_gemm_convs_(module: nn.Module) -> nn.Module:
 class FiLMResidualBlock1d(DiffusionConditionalResidualBlock1d):
     """LeRobot's conditional residual block with its FiLM input split into step and observation parts.
 
-    `Linear(Mish([s; c])) = W_s Mish(s) + (W_c Mish(c) + b)` exactly (Mish is elementwise), so the bracket can be
-    computed once per observation. Parameters and state-dict keys are those of the parent block.
+    `Linear(Mish([s; c])) = W_s Mish(s) + (W_c Mish(c) + b)` exactly (Mish is elementwise), so each part can be
+    computed apart: the observation's once per chunk, the step's once per chunk for all DDIM steps together.
+    Parameters and state-dict keys are those of the parent block.
     """
 
     def __init__(self, in_channels: int, out_channels: int, step_embed_dim: int, **kwargs):
@@ -152,10 +197,12 @@ class FiLMResidualBlock1d(DiffusionConditionalResidualBlock1d):
         """(B, global_cond_dim) -> the observation's share of the FiLM output, (B, cond_channels)."""
         return F.linear(F.mish(global_cond), *self.observation_film_parameters())
 
-    def forward(self, x: Tensor, step_embed: Tensor, observation_film: Tensor) -> Tensor:
-        """x: (B, in_channels, T), step_embed: (B, step_embed_dim), observation_film: (B, cond_channels)."""
-        linear = self.cond_encoder[1]
-        film = F.linear(F.mish(step_embed), linear.weight[:, : self.step_embed_dim]) + observation_film
+    def step_film(self, step_embed: Tensor) -> Tensor:
+        """(S, step_embed_dim) -> the diffusion step's share of the FiLM output, (S, cond_channels)."""
+        return F.linear(F.mish(step_embed), self.cond_encoder[1].weight[:, : self.step_embed_dim])
+
+    def forward(self, x: Tensor, film: Tensor) -> Tensor:
+        """x: (B, in_channels, T), film: `step_film + observation_film`, (B, cond_channels)."""
         out = self.conv1(x)
         if self.use_film_scale_modulation:
             out = film[:, : self.out_channels, None] * out + film[:, self.out_channels :, None]
@@ -237,29 +284,35 @@ class LatentUnet1d(nn.Module):
         return [m for m in [*self.down.modules(), *self.mid, *self.up.modules()] if isinstance(m, FiLMResidualBlock1d)]
 
     def observation_film(self, global_cond: Tensor) -> list[Tensor]:
-        """(B, global_cond_dim) -> each block's observation FiLM term, reusable across diffusion steps."""
+        """(B, global_cond_dim) -> each block's observation FiLM term (B, cond_channels), reusable across steps."""
         return [block.observation_film(global_cond) for block in self.blocks()]
 
-    def forward(
-        self, x: Tensor, timestep: Tensor, global_cond: Tensor | None = None, film: list[Tensor] | None = None
-    ) -> Tensor:
-        """x: (B, n_latent, latent_dim), timestep: (B,), and either global_cond (B, global_cond_dim) or its
-        precomputed `observation_film` -> like x."""
-        films = iter(film if film is not None else self.observation_film(global_cond))
+    def step_film(self, timestep: Tensor) -> list[Tensor]:
+        """(S,) diffusion steps -> each block's step FiLM term, (S, cond_channels)."""
         step = self.step_encoder(timestep)
+        return [block.step_film(step) for block in self.blocks()]
+
+    def forward(self, x: Tensor, timestep: Tensor, global_cond: Tensor) -> Tensor:
+        """x: (B, n_latent, latent_dim), timestep: (B,), global_cond: (B, global_cond_dim) -> like x."""
+        films = zip(self.step_film(timestep), self.observation_film(global_cond), strict=True)
+        return self.denoise(x, [s + o for s, o in films])
+
+    def denoise(self, x: Tensor, film: list[Tensor]) -> Tensor:
+        """x: (B, n_latent, latent_dim) and each block's FiLM output (B or 1, cond_channels) -> like x."""
+        films = iter(film)
         x = x.transpose(1, 2)
         skips = []
         for res1, res2, downsample in self.down:
-            x = res1(x, step, next(films))
-            x = res2(x, step, next(films))
+            x = res1(x, next(films))
+            x = res2(x, next(films))
             skips.append(x)
             x = downsample(x)
         for res in self.mid:
-            x = res(x, step, next(films))
+            x = res(x, next(films))
         for res1, res2, upsample in self.up:
             x = torch.cat([x, skips.pop()], dim=1)
-            x = res1(x, step, next(films))
-            x = upsample(res2(x, step, next(films)))
+            x = res1(x, next(films))
+            x = upsample(res2(x, next(films)))
         return self.final(x).transpose(1, 2)
 
 
@@ -279,6 +332,8 @@ class LatentDiffusion(nn.Module):
             step_embed_dim=config.diffusion_step_embed_dim,
             use_film_scale_modulation=config.use_film_scale_modulation,
         )
+        if config.int8_inference:
+            use_int8_gemms_(self.denoiser)
         self.noise_scheduler = DDIMScheduler(
             num_train_timesteps=config.num_train_timesteps,
             beta_start=config.beta_start,
@@ -327,10 +382,12 @@ class LatentDiffusion(nn.Module):
         # (`--policy.use_amp=true`): only the network's forward passes are in bf16.
         dtype = self.latent_mean.dtype
         x = noise.to(dtype) if noise is not None else torch.randn(shape, device=global_cond.device, dtype=dtype)
-        film = self.denoiser.observation_film(global_cond)
         self.noise_scheduler.set_timesteps(self.config.num_inference_steps)
+        timesteps = self.noise_scheduler.timesteps
+        observation_film = self.denoiser.observation_film(global_cond)
+        step_film = self.denoiser.step_film(timesteps.to(global_cond.device))  # each block: (K, cond_channels)
         with gemm_weights_cast_once(self.denoiser):
-            for t in self.noise_scheduler.timesteps:
-                ts = torch.full((b,), int(t), device=x.device, dtype=torch.long)
-                x = self.noise_scheduler.step(self.denoiser(x, ts, film=film).to(dtype), t, x).prev_sample
+            for k, t in enumerate(timesteps):
+                film = [o + s[k] for o, s in zip(observation_film, step_film, strict=True)]
+                x = self.noise_scheduler.step(self.denoiser.denoise(x, film).to(dtype), t, x).prev_sample
         return x * self.latent_std + self.latent_mean

@@ -327,6 +327,13 @@ def test_speed_floors_are_derived_from_the_measured_row():
     # (60 M x 10 steps + 40 M once) x 4 B = 2.56 GB; at 25 GB/s 102 ms.
     assert "60.0 M float32 weights at each of 10 steps plus 40.0 M once per chunk" in md
     assert "= 2.56 GB per chunk" in md and "takes at least 102 ms; measured 170 ms" in md
+    int8 = {**ours, "setup": "discrete (paper size + int8_inference)", "denoiser_int8_params_M": 50.0,
+            "inference_breakdown_ms": {**ours["inference_breakdown_ms"], "DDIM denoising": 60.0}}
+    md_int8 = "\n".join(speed_floors(ours, ddpm, act, [int8]))
+    # ((10 M x 4 B + 50 M x 1 B) x 10 steps + 40 M x 4 B) = 1.06 GB; at 25 GB/s 42 ms.
+    assert ("`discrete (paper size + int8_inference)`: DDIM at batch 1 reads the denoiser's weights from memory: "
+            "60.0 M weights (50.0 M of them int8, the rest float32) at each of 10 steps") in md_int8
+    assert "= 1.06 GB per chunk" in md_int8 and "takes at least 42 ms; measured 60 ms" in md_int8
     # 1000 ms / 100 x 16 actions = 160 ms; 3 x 2 ms x 16 = 96 ms; encoder + decoder = 100 ms.
     assert "at most 160 ms and 3x ACT at most 96 ms" in md and "takes 100 ms of the paper-size chunk" in md
     older = {k: v for k, v in ours.items() if k != "denoiser_once_per_chunk_params_M"}

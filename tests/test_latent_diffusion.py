@@ -10,6 +10,7 @@ from lerobot_discrete_policy.latent_diffusion import (
     LatentUnet1d,
     gemm_weights_cast_once,
     use_gemm_convs_,
+    use_int8_gemms_,
 )
 
 from conftest import make_tiny_config
@@ -60,9 +61,22 @@ def test_split_film_equals_lerobots_block_on_the_concatenated_condition(scale):
         block.cond_encoder[1].bias.data.normal_()
         x = torch.randn(3, block.conv1.block[0].in_channels, 4)
         reference = DiffusionConditionalResidualBlock1d.forward(block, x, torch.cat([step, cond], dim=-1))
-        torch.testing.assert_close(block(x, step, block.observation_film(cond)), reference)
-    z, t = torch.randn(3, 8, 8), torch.tensor([0, 5, 9])
-    torch.testing.assert_close(unet(z, t, film=unet.observation_film(cond)), unet(z, t, cond))
+        torch.testing.assert_close(block(x, block.step_film(step) + block.observation_film(cond)), reference)
+
+
+def test_sampling_with_films_computed_once_per_chunk_equals_denoising_step_by_step(text_encoder_path):
+    """`sample` computes the observation and step FiLM terms once per chunk; plain DDIM calls the UNet per step."""
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], n_latent=8, latent_dim=8, num_inference_steps=4)
+    ld = LatentDiffusion(cfg, global_cond_dim=12).eval()
+    for block in ld.denoiser.blocks():
+        block.cond_encoder[1].bias.data.normal_()
+    cond, noise = torch.randn(2, 12), torch.randn(2, 8, 8)
+    x = noise.clone()
+    ld.noise_scheduler.set_timesteps(4)
+    with torch.no_grad():
+        for t in ld.noise_scheduler.timesteps:
+            x = ld.noise_scheduler.step(ld.denoiser(x, torch.full((2,), int(t)), cond), t, x).prev_sample
+        torch.testing.assert_close(ld.sample(cond, noise), x * ld.latent_std + ld.latent_mean)
 
 
 @pytest.mark.parametrize(
@@ -135,3 +149,23 @@ def test_gemm_conv_refuses_what_it_cannot_compute():
         use_gemm_convs_(nn.Sequential(nn.Conv1d(4, 4, 3, groups=2)))
     with pytest.raises(ValueError, match=r"GemmConvTranspose1d .* output_padding=\(1,\)"):
         use_gemm_convs_(nn.Sequential(nn.ConvTranspose1d(4, 4, 4, 2, 1, output_padding=1)))
+
+
+def test_int8_gemm_convs_are_float32_in_training_close_in_eval_and_follow_weight_updates():
+    conv, transposed = nn.Conv1d(64, 96, 5, 1, 2), nn.ConvTranspose1d(64, 96, 4, 2, 1)
+    for layer in (conv, transposed):
+        reference = type(layer)(64, 96, *layer.kernel_size, *layer.stride, *layer.padding)
+        reference.load_state_dict(layer.state_dict())
+        use_int8_gemms_(use_gemm_convs_(nn.Sequential(layer)))
+        assert layer.int8_inference
+        x = torch.randn(2, 64, 8)
+        torch.testing.assert_close(layer.train()(x), reference(x))  # training: float32, to float rounding
+        with torch.no_grad():
+            y = layer.eval()(x)
+            exact = reference(x)
+            assert not torch.allclose(y, exact, rtol=0, atol=1e-5)  # int8 did run
+            assert (y - exact).norm() / exact.norm() < 0.03
+            layer.weight.mul_(-2)  # as an optimizer step or load_state_dict would change it
+            reference.weight.mul_(-2)
+            y, exact = layer(x), reference(x)
+            assert (y - exact).norm() / exact.norm() < 0.03  # repacked, not the stale int8 weight

@@ -103,6 +103,34 @@ def test_mixed_precision_inference_gives_float32_actions_close_to_float32(text_e
     assert not torch.equal(mixed, full)  # the forward passes did run in bf16
 
 
+def test_int8_inference_leaves_training_unchanged_and_gives_actions_close_to_float32(text_encoder_path, tmp_path):
+    cams = ["observation.images.a", "observation.images.b"]
+    batch = make_batch(make_tiny_config(text_encoder_path, cams), text_encoder_path)
+    policies, logs = [], []
+    for int8 in (False, True):
+        torch.manual_seed(0)
+        policy = DiscretePolicy(make_tiny_config(text_encoder_path, cams, vqvae_steps=1, int8_inference=int8))
+        logs.append(_train_steps(policy, batch, 3))
+        policies.append(policy.eval())
+    assert logs[0] == logs[1] and "diffusion_loss" in logs[0][-1]  # stage 2 trained in float32 with the flag on
+    noise = torch.randn(3, policies[0].config.n_latent, policies[0].config.latent_dim,
+                        generator=torch.Generator().manual_seed(0))
+    z_float, z_int8 = (p.latent_diffusion.sample(p._encode_observation(batch, p._text_embedding(batch))[1], noise)
+                       for p in policies)
+    assert not torch.equal(z_int8, z_float)
+    assert (z_int8 - z_float).norm() / z_float.norm() < 0.05
+    # A float32 checkpoint evaluated with --policy.int8_inference=true.
+    policies[0].save_pretrained(tmp_path)
+    cfg = DiscretePolicy.from_pretrained(tmp_path).config
+    cfg.int8_inference = True
+    loaded = DiscretePolicy.from_pretrained(tmp_path, config=cfg).eval()
+    torch.manual_seed(7)
+    a = loaded.predict_action_chunk(batch)
+    torch.manual_seed(7)
+    b = policies[1].predict_action_chunk(batch)
+    assert torch.equal(a, b)
+
+
 def test_save_load_gives_identical_actions(text_encoder_path, tmp_path):
     cfg = make_tiny_config(text_encoder_path, ["observation.images.a", "observation.images.b"], vqvae_steps=1)
     policy = DiscretePolicy(cfg)
