@@ -23,15 +23,13 @@ import os
 import shlex
 import shutil
 import sys
-from datetime import datetime, timezone
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "examples"))
 
-from benchmark_success import (  # noqa: E402
-    machine, per_task_success, repo_commit, row_run_folder, run_env, run_logged,
-)
+from benchmark_success import per_task_success, row_run_folder, run_env, run_logged  # noqa: E402
+from provenance import machine, repo_commit, utc_stamp  # noqa: E402
 
 
 def setting_eval_cmd(eval_cmd: str, name: str, flags: list[str]) -> tuple[list[str], Path]:
@@ -89,7 +87,7 @@ def main() -> None:
                 "seed": row["seed"], "setting": name, "flags": flags, "per_task_success": per_task,
                 "mean_success": sum(per_task.values()) / len(per_task), "recorded_mean_success": row["mean_success"],
                 "eval_s": round(eval_s, 1), "threads": args.threads, "eval_cmd": shlex.join(cmd),
-                "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+                "date": utc_stamp(),
                 "machine": machine(),
                 "commit": commit, "load_avg_15min": round(os.getloadavg()[2], 2),
             }

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import resource
 import shlex
 import statistics
@@ -36,6 +35,8 @@ import torch
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "examples"))
+
+from provenance import machine, utc_stamp  # noqa: E402
 
 CAMERAS = ("observation.images.left", "observation.images.right")
 INSTRUCTION = "Push the puck to a goal"
@@ -271,8 +272,8 @@ def run_one(name: str, models: Path, args) -> dict:
     row["train_batch_size"] = args.train_batch_size
     row["peak_rss_MB"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     row["torch_threads"] = torch.get_num_threads()
-    row["machine"] = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU"
-    row["date"] = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    row["machine"] = machine()
+    row["date"] = utc_stamp()
     row["commit"] = package_commit()
     return row
 

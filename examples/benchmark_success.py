@@ -49,7 +49,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import re
 import shlex
 import shutil
@@ -58,13 +57,13 @@ import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
-from datetime import datetime, timezone
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "examples"))
 
 from offline_models import make_random_clip  # noqa: E402
+from provenance import machine, repo_commit, utc_stamp  # noqa: E402
 from run_layout import legacy_run_folder, run_folder  # noqa: E402
 
 from lerobot_discrete_policy.metaworld_demos import resolve_groups, resolve_tasks  # noqa: E402
@@ -142,17 +141,6 @@ def ensure_dataset(root: Path, tasks: str, episodes: int, full: bool, tier: str 
     cmd = [sys.executable, "-m", "lerobot_discrete_policy.metaworld_demos", "--tasks", tasks, "--episodes",
            str(episodes), "--root", str(root), *layout] + (["--full_state"] if full else [])
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-
-
-def repo_commit() -> str:
-    """This checkout's short HEAD commit, recorded with every result line."""
-    return subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
-                          text=True).stdout.strip()
-
-
-def machine() -> str:
-    """The machine a result line was measured on, in the words BENCHMARKS.md prints."""
-    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU"
 
 
 def run_env(threads: int) -> dict[str, str]:
@@ -259,7 +247,7 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
         **(codebook_stats(run_dir) if policy == "discrete" else {}),
         "train_s": trained["train_s"], "eval_s": round(eval_s, 1), "threads": args.threads, "jobs": args.jobs,
         "train_cmd": shlex.join(train_cmd), "eval_cmd": shlex.join(eval_cmd),
-        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "date": utc_stamp(),
         "machine": machine(),
         "commit": trained["commit"], "load_avg_15min": round(load, 2),
     }

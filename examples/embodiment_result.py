@@ -16,9 +16,9 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import subprocess
-import time
 from pathlib import Path
+
+from provenance import repo_commit, utc_stamp
 
 
 def main() -> None:
@@ -55,8 +55,8 @@ def main() -> None:
         "steps": train_cfg["steps"],
         "batch_size": train_cfg["batch_size"],
         **walls,
-        "commit": subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip(),
-        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "commit": repo_commit(),
+        "date": utc_stamp(),
         "command": args.command,
     }
     rows = []

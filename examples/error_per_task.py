@@ -24,13 +24,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from provenance import utc_stamp
 from stage2_probe import load_run
 
 
@@ -119,7 +119,7 @@ def main() -> None:
            "optim_step": int(policy.optim_step), "vqvae_steps_done": int(policy.vqvae_steps_done),
            "trained": training_of(Path(args.policy_path)),
            "per_task": per_task, "command": "python examples/error_per_task.py " + " ".join(sys.argv[1:]),
-           "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+           "date": utc_stamp()}
     for task, m in per_task.items():
         print(f"{task:28s} {m['frames']:4d} frames: stage-1 L1 {m['recon_l1']:.3f} (per dim {m['recon_l1_per_dim']}), "
               f"policy L1 {m['policy_l1']:.3f}, codes equal to the encoder's {m['code_agreement']:.1%}")

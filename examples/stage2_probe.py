@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from provenance import utc_stamp
+
 
 def load_run(policy_path: str, dataset_repo_id: str, dataset_root: str):
     """A trained checkpoint in eval mode, its preprocessor, its config and the dataset with the checkpoint's
@@ -97,7 +99,7 @@ def main() -> None:
                "zero_action_l1": round(actions[test_idx].abs().mean().item(), 4),
                "z_h_std": round(z_h.std().item(), 3), "code_std": round(z[test_idx].std().item(), 3),
                "command": "python examples/stage2_probe.py " + " ".join(sys.argv[1:]),
-               "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+               "date": utc_stamp()}
         if args.out:
             with args.out.open("a") as f:
                 f.write(json.dumps(row) + "\n")
