@@ -240,15 +240,9 @@ def speed_table(rows: list[dict]) -> str:
             f"{r['chunk_p50_ms']:.0f}", f"{r['chunk_p90_ms']:.0f}", f"{r['per_action_ms']:.1f}", train,
             f"{r['peak_rss_MB']:.0f}"]) + " |")
     lines = ["\n".join(out), ""]
-    if ours and ddpm:
-        ratio = ddpm["per_action_ms"] / ours["per_action_ms"]
-        lines.append(f"- Per executed action, paper-size Discrete Policy is **{ratio:.1f}x** faster than LeRobot's "
-                     f"default Diffusion Policy (target: 100x: {'met' if ratio >= 100 else 'missed'}).")
-    if ours and act:
-        ratio = ours["per_action_ms"] / act["per_action_ms"]
-        lines.append(f"- Per executed action it takes **{ratio:.1f}x** ACT's time (target: within 3x: "
-                     f"{'met' if ratio <= 3 else 'missed'}).")
-    lines += inference_setting_ratios(rows, ddpm, act, by.get("act (default + use_amp)"))
+    act_amp = by.get("act (default + use_amp)")
+    lines += [line for r in rows if r["setup"] in ("discrete (paper size)", *INFERENCE_SETUPS)
+              and (line := speed_ratio_line(r, ddpm, act, act_amp))]
     same_backbone = by.get("discrete (paper size + ResNet18)")
     for mine, what in [(ours, "EfficientNet-B3 vs its ResNet18"), (same_backbone, "the same ResNet18 for both")]:
         if mine and ddpm:
@@ -278,25 +272,20 @@ INFERENCE_SETUPS = ("discrete (paper size + DDIM-5)", "discrete (paper size + in
                     "discrete (paper size + use_amp)", "discrete (paper size + DDIM-5 + use_amp)")  # benchmark_speed.py's paper size, other inference
 
 
-def inference_setting_ratios(rows: list[dict], ddpm: dict | None, act: dict | None, act_amp: dict | None) -> list[str]:
-    """The same two ratios for the paper-size model under other inference settings (INFERENCE_SETUPS); a `use_amp`
-    setting is also held against ACT under the same `use_amp`, since mixed precision speeds ACT up too."""
-    lines = []
-    for r in rows:
-        if r["setup"] not in INFERENCE_SETUPS:
-            continue
-        ratios = []
-        if ddpm:
-            ratio = ddpm["per_action_ms"] / r["per_action_ms"]
-            verdict = "met" if ratio >= 100 else "missed"
-            ratios.append(f"**{ratio:.1f}x** faster than default Diffusion Policy ({verdict})")
-        for peer, what in [(act, "ACT"), (act_amp if r.get("use_amp") else None, "ACT with `use_amp`")]:
-            if peer:
-                ratio = r["per_action_ms"] / peer["per_action_ms"]
-                ratios.append(f"**{ratio:.1f}x** {what}'s time ({'met' if ratio <= 3 else 'missed'})")
-        if ratios:
-            lines.append(f"- `{r['setup']}`, per executed action: " + "; ".join(ratios) + ".")
-    return lines
+def speed_ratio_line(row: dict, ddpm: dict | None, act: dict | None, act_amp: dict | None) -> str | None:
+    """The speed targets for one Discrete Policy row, per executed action: against the default Diffusion Policy
+    (100x faster) and ACT (within 3x); a `use_amp` row also against ACT under the same `use_amp`, since mixed
+    precision speeds ACT up too. None when no peer row was measured."""
+    ratios = []
+    if ddpm:
+        ratio = ddpm["per_action_ms"] / row["per_action_ms"]
+        ratios.append(f"**{ratio:.1f}x** faster than LeRobot's default Diffusion Policy (target 100x: "
+                      f"{'met' if ratio >= 100 else 'missed'})")
+    for peer, what in [(act, "ACT"), (act_amp if row.get("use_amp") else None, "ACT with `use_amp`")]:
+        if peer:
+            ratio = row["per_action_ms"] / peer["per_action_ms"]
+            ratios.append(f"**{ratio:.1f}x** {what}'s time (target within 3x: {'met' if ratio <= 3 else 'missed'})")
+    return f"- `{row['setup']}`, per executed action: " + "; ".join(ratios) + "." if ratios else None
 
 
 def inference_settings_table(rows: list[dict]) -> str:

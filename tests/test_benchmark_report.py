@@ -58,8 +58,8 @@ def test_speed_ratios_are_computed_from_the_rows():
          "train_samples_per_s": 2.0},
     ]
     md = speed_table(rows)
-    assert "**100.0x** faster than LeRobot's default Diffusion Policy (target: 100x: met)" in md
-    assert "**5.0x** ACT's time (target: within 3x: missed)" in md
+    assert ("- `discrete (paper size)`, per executed action: **100.0x** faster than LeRobot's default Diffusion "
+            "Policy (target 100x: met); **5.0x** ACT's time (target within 3x: missed).") in md
     assert "stage 1 2.00x, stage 2 4.00x" in md
     assert "same ResNet18" not in md  # no equal-backbone row measured: no equal-backbone verdict
 
@@ -85,10 +85,11 @@ def test_inference_settings_are_held_against_the_peers_and_amp_against_acts_amp(
         {**common, "setup": "discrete (paper size + use_amp)", "per_action_ms": 5.0, "use_amp": True},
     ]
     md = speed_table(rows)
-    assert ("- `discrete (paper size + DDIM-5)`, per executed action: **50.0x** faster than default Diffusion Policy "
-            "(missed); **10.0x** ACT's time (missed).") in md
-    assert ("- `discrete (paper size + use_amp)`, per executed action: **200.0x** faster than default Diffusion "
-            "Policy (met); **2.5x** ACT's time (met); **5.0x** ACT with `use_amp`'s time (missed).") in md
+    assert ("- `discrete (paper size + DDIM-5)`, per executed action: **50.0x** faster than LeRobot's default "
+            "Diffusion Policy (target 100x: missed); **10.0x** ACT's time (target within 3x: missed).") in md
+    assert ("- `discrete (paper size + use_amp)`, per executed action: **200.0x** faster than LeRobot's default "
+            "Diffusion Policy (target 100x: met); **2.5x** ACT's time (target within 3x: met); **5.0x** ACT with "
+            "`use_amp`'s time (target within 3x: missed).") in md
 
 
 def test_inference_settings_pair_each_seed_with_its_recorded_evaluation():
