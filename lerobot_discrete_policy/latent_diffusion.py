@@ -39,11 +39,12 @@ from .distributed import all_reduce_sum_
 class GemmWeights:
     """What the two GEMM convolutions share: the weight as the matrix of one `F.linear`, and its int8 form.
 
-    `int8_inference` (set by `use_int8_gemms_`) makes an eval-mode CPU forward read int8 weights: quantized per
-    output channel (symmetric), packed for fbgemm/oneDNN once and reused until the weight changes (an optimizer step
-    or `load_state_dict` bumps its version), with the activations quantized per call (`linear_dynamic`). Why: at
-    batch 1 every DDIM step reads all of the denoiser's weights from memory, and int8 reads a quarter of float32's
-    bytes. Training mode, and other devices, keep float32.
+    `int8_inference` (set by `use_int8_gemms_`) makes an eval-mode CPU forward without autograd (`torch.no_grad` or
+    `inference_mode`, as `select_action` runs) read int8 weights: quantized per output channel (symmetric), packed
+    for fbgemm/oneDNN once and reused until the weight changes (an optimizer step or `load_state_dict` bumps its
+    version), with the activations quantized per call (`linear_dynamic`). Why: at batch 1 every DDIM step reads all
+    of the denoiser's weights from memory, and int8 reads a quarter of float32's bytes. Training mode, a forward
+    that records gradients, and other devices keep float32.
     """
 
     weight: Tensor
@@ -57,7 +58,7 @@ class GemmWeights:
 
     def gemm(self, x: Tensor, bias: Tensor | None) -> Tensor:
         """x: (B, T, in_features) -> (B, T, out_features) = `F.linear(x, gemm_matrix(), bias)`."""
-        if self.int8_inference and not self.training:
+        if self.int8_inference and not self.training and not torch.is_grad_enabled():
             key = (self.weight._version, self.weight.data_ptr())
             if self._int8_weight is None or self._int8_weight[0] != key:
                 self._int8_weight = (key, pack_int8_linear(self.gemm_matrix().detach(), bias))

@@ -160,6 +160,7 @@ def test_int8_gemm_convs_are_float32_in_training_close_in_eval_and_follow_weight
         assert layer.int8_inference
         x = torch.randn(2, 64, 8)
         torch.testing.assert_close(layer.train()(x), reference(x))  # training: float32, to float rounding
+        torch.testing.assert_close(layer.eval()(x), reference(x))  # gradients recorded: float32 too
         with torch.no_grad():
             y = layer.eval()(x)
             exact = reference(x)
