@@ -39,6 +39,9 @@ PEER_NOTES = {
     "discrete:x0_s1half_aug": "as `discrete:x0_s1half` + `--dataset.image_transforms.enable=true`: LeRobot's own "
                               "image augmentation (per sample up to 3 of brightness, contrast, saturation, hue, "
                               "sharpness and a small affine shift); the peers' rows train without it",
+    "discrete:x0_s1twothirds": "as `discrete:x0` with `--policy.vqvae_steps` two thirds of the steps: the vision "
+                               "backbone trains only in stage 1 (stage 2 freezes it), so on cameras stage 1 gets "
+                               "more of the budget",
     "discrete:x0_sep": "as `discrete:x0` + `--policy.separate_denoiser_encoder=true` (the denoiser's own observation "
                        "encoder, backbone included, trains in stage 2)",
     "diffusion": "no language input",
