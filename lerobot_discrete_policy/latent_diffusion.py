@@ -299,7 +299,7 @@ class LatentUnet1d(nn.Module):
         return self.denoise(x, [s + o for s, o in films])
 
     def denoise(self, x: Tensor, film: list[Tensor]) -> Tensor:
-        """x: (B, n_latent, latent_dim) and each block's FiLM output (B or 1, cond_channels) -> like x."""
+        """x: (B, n_latent, latent_dim) and each block's FiLM output (B, cond_channels) -> like x."""
         films = iter(film)
         x = x.transpose(1, 2)
         skips = []
