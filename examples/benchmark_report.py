@@ -291,6 +291,24 @@ def speed_ratio_line(row: dict, ddpm: dict | None, act: dict | None, act_amp: di
     return f"- `{row['setup']}`, per executed action: " + "; ".join(ratios) + "." if ratios else None
 
 
+def ab_table(rows: list[dict]) -> str:
+    """Setups timed in one process, one chunk of each in turn (benchmark_speed.py --ab): each against the first."""
+    if not rows:
+        return ""
+    out = ["### Inference settings timed side by side (one process, alternating chunks)", "",
+           "| setups (first = reference) | chunks each | chunk p50 ms | against the first |", "|---|---|---|---|"]
+    for r in rows:
+        first = r["chunk_p50_ms"][r["ab"][0]]
+        for name in r["ab"]:
+            ms = r["chunk_p50_ms"][name]
+            out.append(f"| {name} | {r['chunks_timed']} | {ms:.0f} | {100 * (ms - first) / first:+.0f} % |")
+    out.append("\nRows of separate processes (the speed table) drift by more than these differences within minutes; "
+               "here the setups alternate on the same observations. " + "; ".join(
+                   f"{r['date']}, {r['machine']}, {r['torch_threads']} torch threads, commit {r['commit']}: "
+                   f"`{r['command']}`" for r in rows) + ".\n")
+    return "\n".join(out)
+
+
 def inference_settings_table(rows: list[dict]) -> str:
     """Success of the same checkpoints under other inference settings (examples/benchmark_inference.py), each seed
     paired with its own recorded evaluation (same weights, same env seeds)."""
@@ -931,13 +949,14 @@ def main() -> None:
     parser.add_argument("--speed", type=Path)
     parser.add_argument("--speed_before", type=Path, help="the same speed setups measured at an older commit")
     parser.add_argument("--profile", type=Path, help="benchmark_speed.py --profile rows (top operators)")
+    parser.add_argument("--speed_ab", type=Path, help="benchmark_speed.py --ab rows (setups timed side by side)")
     parser.add_argument("--latents", type=Path)
     args = parser.parse_args()
     RESULTS.mkdir(parents=True, exist_ok=True)
     FIGURES.mkdir(parents=True, exist_ok=True)
     for src, dst in [*((p, RESULTS / f"success_{i}.jsonl") for i, p in enumerate(args.success)),
                      (args.speed, RESULTS / "speed.jsonl"), (args.speed_before, RESULTS / "speed_before.jsonl"),
-                     (args.profile, RESULTS / "profile.jsonl")]:
+                     (args.profile, RESULTS / "profile.jsonl"), (args.speed_ab, RESULTS / "speed_ab.jsonl")]:
         if src is not None and src.exists() and src.resolve() != dst.resolve():
             shutil.copy(src, dst)
     all_rows = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
@@ -1042,6 +1061,7 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 (chunk-predicting and queue-popping) divided by their number.
 
 {speed_table(speed)}
+{ab_table(_load(RESULTS / "speed_ab.jsonl"))}
 ### What the inference settings cost in success (same checkpoints, same env seeds)
 
 {inference_settings_table(_load(RESULTS / "inference_settings.jsonl"))}

@@ -12,6 +12,13 @@ Measured per setup: the time of each `select_action` call of a rollout (a call t
 that pops a queued action), p50/p90 of the chunk-predicting calls, the mean per executed action (all calls), and
 training samples/s (forward + backward + AdamW step; Discrete Policy's two stages separately).
 
+Rows of separate processes drift by more than a small change (the same code's chunk took 235 and 275 ms within
+minutes); `--ab A,B` times two setups in one process instead, alternating one chunk of each on the same observations,
+and appends one line with both medians:
+
+    python examples/benchmark_speed.py --ab 'discrete (paper size),discrete (paper size + int8_inference)' \
+        --out outputs/bench/speed_ab.jsonl
+
 Setups named `... + use_amp` set LeRobot's `use_amp=True`: their forward passes run under `torch.autocast` as
 `lerobot-eval --policy.use_amp=true` runs them (bf16 on CPU; `lerobot-train` the same through accelerate). What an
 inference setting costs in success is measured on trained checkpoints by examples/benchmark_inference.py.
@@ -278,6 +285,31 @@ def run_one(name: str, models: Path, args) -> dict:
     return row
 
 
+def ab_inference(names: list[str], models: Path, chunks: int) -> dict:
+    """Chunk latency of setups built in this process, one chunk of each in turn on the same observation (first
+    round: warm-up, not timed)."""
+    built = []
+    for name in names:
+        torch.manual_seed(0)
+        built.append(build(*setups(models)[name]))
+    g = torch.Generator().manual_seed(0)
+    times: dict[str, list[float]] = {name: [] for name in names}
+    for i in range(chunks + 1):
+        obs = observation(g)
+        for name, (cfg, policy, pre, post) in zip(names, built, strict=True):
+            policy.eval()
+            policy.reset()
+            with torch.inference_mode(), amp(cfg):
+                start = time.perf_counter()
+                post(policy.select_action(pre(obs)))
+                if i > 0:
+                    times[name].append(time.perf_counter() - start)
+    return {"ab": names, "chunks_timed": chunks, "torch_threads": torch.get_num_threads(),
+            "chunk_p50_ms": {n: round(1000 * statistics.median(t), 1) for n, t in times.items()},
+            "chunk_min_ms": {n: round(1000 * min(t), 1) for n, t in times.items()},
+            "machine": machine(), "date": utc_stamp(), "commit": package_commit()}
+
+
 def package_commit() -> str:
     """The commit of the checkout `lerobot_discrete_policy` was imported from (a before/after run may import an
     older checkout through PYTHONPATH), with `+dirty` when that checkout has uncommitted changes."""
@@ -303,8 +335,17 @@ def main() -> None:
     parser.add_argument("--profile", action="store_true",
                         help="also record the top operators (torch.profiler) of Discrete Policy's inference chunk, "
                              "DDIM denoising and training steps")
+    parser.add_argument("--ab", default=None, help="comma list of setups to time in one process, alternating chunks")
+    parser.add_argument("--ab_chunks", type=int, default=30, help="timed chunks per setup with --ab")
     parser.add_argument("--child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.ab:
+        row = ab_inference(args.ab.split(","), args.models, args.ab_chunks)
+        row["command"] = "python examples/benchmark_speed.py " + shlex.join(sys.argv[1:])
+        with args.out.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+        print(row["chunk_p50_ms"], flush=True)
+        return
     if args.child:
         print("RESULT " + json.dumps(run_one(args.child, args.models, args)), flush=True)
         return

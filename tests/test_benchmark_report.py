@@ -8,6 +8,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 
 from benchmark_report import (  # noqa: E402
     HEADLINE,
+    ab_table,
     ablation_table,
     composition_table,
     embodiment_table,
@@ -406,3 +407,14 @@ def test_headline_table_holds_the_headline_against_the_best_peer_on_each_set_and
     assert "| 30 |" not in md and "discrete:x0 " not in md  # another of ours is not a peer
     assert verdict == (f"`{HEADLINE}` meets the +10-point target over the best peer on 1 of 2 (tier, set, budget) "
                        "pairs; missed on: Tier S `reach-v3,push-v3` at 20 steps.")
+
+
+def test_ab_table_gives_each_setup_against_the_first_of_its_run():
+    row = {"ab": ["discrete (paper size)", "discrete (paper size + int8_inference)"], "chunks_timed": 30,
+           "torch_threads": 2, "chunk_p50_ms": {"discrete (paper size)": 240.0,
+                                                "discrete (paper size + int8_inference)": 180.0},
+           "machine": "m", "date": "d", "commit": "c", "command": "python examples/benchmark_speed.py --ab x"}
+    md = ab_table([row])
+    assert "| discrete (paper size) | 30 | 240 | +0 % |" in md
+    assert "| discrete (paper size + int8_inference) | 30 | 180 | -25 % |" in md
+    assert "`python examples/benchmark_speed.py --ab x`" in md and ab_table([]) == ""

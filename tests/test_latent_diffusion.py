@@ -1,5 +1,6 @@
 import pytest
 import torch
+import torch.nn.functional as F  # noqa: N812
 
 from torch import nn
 
@@ -170,3 +171,8 @@ def test_int8_gemm_convs_are_float32_in_training_close_in_eval_and_follow_weight
             reference.weight.mul_(-2)
             y, exact = layer(x), reference(x)
             assert (y - exact).norm() / exact.norm() < 0.03  # repacked, not the stale int8 weight
+    with torch.inference_mode():  # a model built under inference_mode: weights without a version counter
+        built = use_int8_gemms_(use_gemm_convs_(nn.Sequential(nn.Conv1d(64, 96, 5, 1, 2)))).eval()
+        x = torch.randn(2, 64, 8)
+        exact = F.conv1d(x, built[0].weight, built[0].bias, padding=2)
+        assert (built(x) - exact).norm() / exact.norm() < 0.03
