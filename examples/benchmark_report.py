@@ -340,8 +340,10 @@ def inference_settings_table(rows: list[dict]) -> str:
 
 
 def ddim_floor_line(row: dict) -> str | None:
-    """What memory bandwidth allows DDIM at batch 1, from a measured row (None for rows of older runs)."""
-    if not {"memory_read_GBps", "denoiser_params_M", "denoiser_once_per_chunk_params_M"} <= row.keys():
+    """What memory bandwidth allows DDIM at batch 1, from a measured row (None for rows of older runs, and for
+    `use_amp` rows, whose GEMMs read weights cast to bf16 each chunk)."""
+    if row.get("use_amp") or not {"memory_read_GBps", "denoiser_params_M",
+                                  "denoiser_once_per_chunk_params_M"} <= row.keys():
         return None
     once, steps = row["denoiser_once_per_chunk_params_M"], row["ddim_steps"]
     int8 = row.get("denoiser_int8_params_M", 0.0)
@@ -384,10 +386,10 @@ def _same_session(date_a: str, date_b: str, hours: float = 1.0) -> bool:
 
 def before_after_table(before: list[dict], after: list[dict]) -> str:
     """Each setup of the speed table beside its measurements at older commits (`--speed_before`), oldest first."""
-    now = {r["setup"]: r for r in after}
+    now = {r["setup"]: r for r in after if "inference_breakdown_ms" in r}  # Discrete Policy's own rows
     chains = {}
     for b in sorted(before, key=lambda r: r["date"]):
-        if b["setup"] in now:
+        if b["setup"] in now and "inference_breakdown_ms" in b:
             chains.setdefault(b["setup"], []).append(b)
     chains = {setup: [*rows, now[setup]] for setup, rows in chains.items()}
     if not chains:
