@@ -271,8 +271,9 @@ def speed_table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+# benchmark_speed.py's paper-size model under other inference settings
 INFERENCE_SETUPS = ("discrete (paper size + DDIM-5)", "discrete (paper size + int8_inference)",
-                    "discrete (paper size + use_amp)", "discrete (paper size + DDIM-5 + use_amp)")  # benchmark_speed.py's paper size, other inference
+                    "discrete (paper size + use_amp)", "discrete (paper size + DDIM-5 + use_amp)")
 
 
 def speed_ratio_line(row: dict, ddpm: dict | None, act: dict | None, act_amp: dict | None) -> str | None:

@@ -12,9 +12,9 @@ Measured per setup: the time of each `select_action` call of a rollout (a call t
 that pops a queued action), p50/p90 of the chunk-predicting calls, the mean per executed action (all calls), and
 training samples/s (forward + backward + AdamW step; Discrete Policy's two stages separately).
 
-Rows of separate processes drift by more than a small change (the same code's chunk took 235 and 275 ms within
-minutes); `--ab A,B` times two setups in one process instead, alternating one chunk of each on the same observations,
-and appends one line with both medians:
+Rows of separate processes drift by more than a small change (the observation encoder, the same float32 code in
+three paper-size rows of one run, took 94 to 108 ms); `--ab A,B[,...]` times setups in one process instead,
+alternating one chunk of each on the same observations, and appends one line with their medians:
 
     python examples/benchmark_speed.py --ab 'discrete (paper size),discrete (paper size + int8_inference)' \
         --out outputs/bench/speed_ab.jsonl
