@@ -343,8 +343,8 @@ def inference_settings_table(rows: list[dict]) -> str:
 def ddim_floor_line(row: dict) -> str | None:
     """What memory bandwidth allows DDIM at batch 1, from a measured row (None for rows of older runs, and for
     `use_amp` rows, whose GEMMs read weights cast to bf16 each chunk)."""
-    if row.get("use_amp") or not {"memory_read_GBps", "denoiser_params_M",
-                                  "denoiser_once_per_chunk_params_M"} <= row.keys():
+    if row.get("use_amp") or not {"memory_read_GBps", "denoiser_params_M", "denoiser_once_per_chunk_params_M",
+                                  "inference_breakdown_ms"} <= row.keys():
         return None
     once, steps = row["denoiser_once_per_chunk_params_M"], row["ddim_steps"]
     int8 = row.get("denoiser_int8_params_M", 0.0)
@@ -365,7 +365,7 @@ def speed_floors(ours: dict | None, ddpm: dict | None, act: dict | None, others:
     if not ours or "inference_breakdown_ms" not in ours:
         return []
     parts, n = ours["inference_breakdown_ms"], ours["n_action_steps"]
-    lines = [line for r in [ours, *others] if "inference_breakdown_ms" in r and (line := ddim_floor_line(r))]
+    lines = [line for r in [ours, *others] if (line := ddim_floor_line(r))]
     rest = sum(v for k, v in parts.items() if k != "DDIM denoising")
     budgets = []
     if ddpm:

@@ -291,13 +291,13 @@ def ab_inference(names: list[str], models: Path, chunks: int) -> dict:
     built = []
     for name in names:
         torch.manual_seed(0)
-        built.append(build(*setups(models)[name]))
+        cfg, policy, pre, post = build(*setups(models)[name])
+        built.append((cfg, policy.eval(), pre, post))
     g = torch.Generator().manual_seed(0)
     times: dict[str, list[float]] = {name: [] for name in names}
     for i in range(chunks + 1):
         obs = observation(g)
         for name, (cfg, policy, pre, post) in zip(names, built, strict=True):
-            policy.eval()
             policy.reset()
             with torch.inference_mode(), amp(cfg):
                 start = time.perf_counter()
