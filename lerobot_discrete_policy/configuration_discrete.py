@@ -15,6 +15,7 @@ from .schedulers import DiscreteTwoStageSchedulerConfig
 
 TRAINING_STAGES = ("both", "vqvae", "diffusion")
 UNSEEN_INSTRUCTION_MODES = ("warn", "error")
+DENOISER_IMAGE_CONDITIONS = ("mean", "flatten")
 VISION_BACKBONES = (
     "efficientnet_b0",
     "efficientnet_b1",
@@ -78,6 +79,12 @@ class DiscreteConfig(PreTrainedConfig):
         separate_denoiser_encoder: False: the denoiser is conditioned on the frozen stage-1 observation encoder
             (no image backbone to train in stage 2, features are those the decoder reads). True: the denoiser gets
             its own observation encoder, trained in stage 2.
+        denoiser_image_condition: How each camera enters the denoiser's condition vector (the paper is silent).
+            `mean`: its feature map averaged over positions, one `hidden_dim` vector (what the VQ-VAE decoder's
+            attention sees position by position, the denoiser sees only as an average). `flatten`: the whole
+            `(hidden_dim, h, w)` map flattened and projected to `hidden_dim` by a linear layer trained in stage 2
+            with the denoiser, so it keeps where things are in the image; `h * w * hidden_dim**2` weights per
+            camera (Tier V's 2 x 2 maps: 65 k at hidden 128; the paper size's 7 x 7: 12.8 M at hidden 512).
         unet_down_dims: Channels of each level of the 1-D conditional UNet over the `n_latent` tokens. A level
             halves the token axis only while its length is even, so any `n_latent` works.
         unet_kernel_size: Convolution kernel size of the UNet.
@@ -155,6 +162,7 @@ class DiscreteConfig(PreTrainedConfig):
 
     # Latent diffusion model.
     separate_denoiser_encoder: bool = False
+    denoiser_image_condition: str = "mean"
     unet_down_dims: list[int] = field(default_factory=lambda: [256, 512, 1024])
     unet_kernel_size: int = 3
     unet_n_groups: int = 8
@@ -194,6 +202,11 @@ class DiscreteConfig(PreTrainedConfig):
             raise ValueError(
                 f"n_action_steps={self.n_action_steps} must be in [1, chunk_size={self.chunk_size}]: the policy "
                 "executes actions from one predicted chunk of `chunk_size` actions."
+            )
+        if self.denoiser_image_condition not in DENOISER_IMAGE_CONDITIONS:
+            raise ValueError(
+                f"denoiser_image_condition={self.denoiser_image_condition!r} must be one of "
+                f"{DENOISER_IMAGE_CONDITIONS}."
             )
         if self.n_obs_steps != 1:
             raise ValueError(f"n_obs_steps={self.n_obs_steps}: Discrete Policy conditions on the current step; use 1.")

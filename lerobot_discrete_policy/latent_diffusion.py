@@ -34,6 +34,7 @@ from torch import Tensor, nn
 
 from .configuration_discrete import DiscreteConfig
 from .distributed import all_reduce_sum_
+from .observation_encoder import ObservationTokens
 
 
 class GemmWeights:
@@ -316,6 +317,33 @@ class LatentUnet1d(nn.Module):
             x = res1(x, next(films))
             x = upsample(res2(x, next(films)))
         return self.final(x).transpose(1, 2)
+
+
+class DenoiserCondition(nn.Module):
+    """The observation `o` and instruction `l` as the one vector the denoiser's FiLM layers read.
+
+    Every vector feature (language, proprioception, environment state) as it is, then each camera's feature map
+    per `config.denoiser_image_condition`: `mean` averages it over positions; `flatten` projects the flattened map
+    with a linear layer of its own (trained in stage 2 with the denoiser), keeping where things are in the image.
+    """
+
+    def __init__(self, config: DiscreteConfig, n_vector: int, image_map_sizes: list[tuple[int, int]]):
+        super().__init__()
+        d = config.hidden_dim
+        self.flatten_proj = (
+            nn.ModuleList(nn.Linear(h * w * d, d) for h, w in image_map_sizes)
+            if config.denoiser_image_condition == "flatten"
+            else None
+        )
+        self.dim = (n_vector + len(image_map_sizes)) * d
+
+    def forward(self, obs: ObservationTokens) -> Tensor:
+        """-> (B, dim): vector features, then one `hidden_dim` vector per camera."""
+        if self.flatten_proj is None:
+            images = [m.mean(dim=(2, 3)) for m in obs.image_maps]
+        else:
+            images = [proj(m.flatten(1)) for proj, m in zip(self.flatten_proj, obs.image_maps, strict=True)]
+        return torch.cat([obs.vector_features.flatten(1), *images], dim=-1)
 
 
 class LatentDiffusion(nn.Module):

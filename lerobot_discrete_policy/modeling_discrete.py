@@ -29,7 +29,7 @@ from .checkpoints import check_config_format, load_weights, save_weights
 from .configuration_discrete import DiscreteConfig
 from .datasets import refuse_non_finite
 from .language_encoder import LanguageEncoder
-from .latent_diffusion import LatentDiffusion
+from .latent_diffusion import DenoiserCondition, LatentDiffusion
 from .observation_encoder import ObservationEncoder, ObservationTokens
 from .schedulers import stage_of_step
 from .vqvae import ActionVQVAE, VectorQuantizer, vq_loss
@@ -64,8 +64,10 @@ class DiscretePolicy(PreTrainedPolicy):
         self.denoiser_observation_encoder = (
             ObservationEncoder(config, text_dim) if config.separate_denoiser_encoder else None
         )
-        cond_dim = self.observation_encoder.n_groups * config.hidden_dim
-        self.latent_diffusion = LatentDiffusion(config, global_cond_dim=cond_dim)
+        self.denoiser_condition = DenoiserCondition(
+            config, self.observation_encoder.n_vector, self.observation_encoder.image_map_sizes()
+        )
+        self.latent_diffusion = LatentDiffusion(config, global_cond_dim=self.denoiser_condition.dim)
 
         # Optimizer steps taken so far, and of those how many trained the VQ-VAE. Persisted with the weights so a
         # resumed run, or a stage-2 run started from a stage-1 checkpoint, knows where it is.
@@ -114,7 +116,7 @@ class DiscretePolicy(PreTrainedPolicy):
         """Param groups tagged with their training stage for the `discrete_two_stage` LR schedule."""
         backbone = {id(p) for p in self.observation_encoder.backbones.parameters()}
         stage1 = [p for m in self._stage1_modules() for p in m.parameters()]
-        stage2 = list(self.latent_diffusion.parameters())
+        stage2 = list(self.latent_diffusion.parameters()) + list(self.denoiser_condition.parameters())
         if self.denoiser_observation_encoder is not None:
             stage2 += list(self.denoiser_observation_encoder.parameters())
         pretrained = self.config.pretrained_backbone_weights is not None
@@ -144,8 +146,8 @@ class DiscretePolicy(PreTrainedPolicy):
         """-> (tokens for the VQ-VAE decoder, conditioning vector (B, cond_dim) for the denoiser)."""
         obs = self.observation_encoder(batch, text)
         if self.denoiser_observation_encoder is None:
-            return obs, obs.global_cond
-        return obs, self.denoiser_observation_encoder(batch, text).global_cond
+            return obs, self.denoiser_condition(obs)
+        return obs, self.denoiser_condition(self.denoiser_observation_encoder(batch, text))
 
     # Training -------------------------------------------------------------------------------------------------
 
@@ -195,10 +197,10 @@ class DiscretePolicy(PreTrainedPolicy):
             with torch.no_grad():
                 quantized = self.vqvae.quantize_chunk(actions, state)
                 if self.denoiser_observation_encoder is None:
-                    cond = self.observation_encoder(batch, text).global_cond
+                    obs = self.observation_encoder(batch, text)
             if self.denoiser_observation_encoder is not None:
-                cond = self.denoiser_observation_encoder(batch, text).global_cond
-            loss = self.latent_diffusion.loss(quantized.z_q, cond)
+                obs = self.denoiser_observation_encoder(batch, text)
+            loss = self.latent_diffusion.loss(quantized.z_q, self.denoiser_condition(obs))
             logs = {"diffusion_loss": loss.item()}
         perplexity, codes_in_use = VectorQuantizer.usage(quantized.indices, self.config.codebook_size)
         logs.update({"stage": stage, "codebook_perplexity": perplexity, "codes_in_use": codes_in_use})

@@ -127,12 +127,15 @@ class ObservationTokens:
 
     tokens: (B, n_obs_tokens, hidden_dim) — language, proprioception, environment state and image tokens, with
         their positional/type embeddings added; the memory the VQ-VAE decoder attends to.
-    global_cond: (B, n_groups * hidden_dim) — one pooled vector per group (language, state, env state, each
-        camera), concatenated; the conditioning of the latent diffusion model.
+    vector_features: (B, n_vector, hidden_dim) — language, proprioception and environment-state features, without
+        the type embeddings.
+    image_maps: one (B, hidden_dim, h, w) projected feature map per camera (sorted keys), without positions.
+    The denoiser's condition is made of the last two (`latent_diffusion.DenoiserCondition`).
     """
 
     tokens: Tensor
-    global_cond: Tensor
+    vector_features: Tensor
+    image_maps: list[Tensor]
 
 
 class ObservationEncoder(nn.Module):
@@ -162,7 +165,22 @@ class ObservationEncoder(nn.Module):
         n_vector_tokens = sum(m is not None for m in (self.language_proj, self.state_mlp, self.env_state_mlp))
         self.vector_type_embed = nn.Parameter(torch.zeros(max(n_vector_tokens, 1), d))
         nn.init.normal_(self.vector_type_embed, std=0.02)
-        self.n_groups = n_vector_tokens + len(self.camera_keys)
+        self.n_vector = n_vector_tokens
+
+    @torch.no_grad()
+    def image_map_sizes(self) -> list[tuple[int, int]]:
+        """(h, w) of each camera's feature map at the size it is fed, found by running the backbone once on zeros."""
+        sizes = []
+        for key in self.camera_keys:
+            hw = self.config.resize_images_to or self.config.image_features[key].shape[1:]
+            backbone = self.backbones[0]
+            device = backbone.mean.device
+            film_dim = backbone.films[0].proj.in_features if backbone.films is not None else None
+            cond = torch.zeros(1, film_dim, device=device) if film_dim is not None else None
+            was_training = backbone.training
+            sizes.append(tuple(backbone.eval()(torch.zeros(1, 3, *hw, device=device), cond).shape[-2:]))
+            backbone.train(was_training)
+        return sizes
 
     @staticmethod
     def _mlp(in_dim: int, out_dim: int) -> nn.Sequential:
@@ -197,10 +215,10 @@ class ObservationEncoder(nn.Module):
         if self.env_state_mlp is not None:
             vector_tokens.append(self.env_state_mlp(_require(batch, OBS_ENV_STATE)))
         lang = vector_tokens[0] if self.language_proj is not None else None
-        pooled = list(vector_tokens)
         tokens = [t + self.vector_type_embed[i] for i, t in enumerate(vector_tokens)]
         tokens = [t.unsqueeze(1) for t in tokens]
 
+        image_maps = []
         if self.camera_keys:
             images = self._prepare_images(batch)  # (n_cams, B, 3, H, W)
             n_cams, b = images.shape[:2]
@@ -212,8 +230,10 @@ class ObservationEncoder(nn.Module):
                 feats = torch.stack([bb(images[i], lang) for i, bb in enumerate(self.backbones)])
             for i in range(n_cams):
                 f = self.image_proj(feats[i])  # (B, d, h, w)
-                pooled.append(f.mean(dim=(2, 3)))
+                image_maps.append(f)
                 f = f + self.image_pos(f) + self.camera_embed[i][None, :, None, None]
                 tokens.append(f.flatten(2).transpose(1, 2))
-        return ObservationTokens(tokens=torch.cat(tokens, dim=1), global_cond=torch.cat(pooled, dim=-1))
+        tokens = torch.cat(tokens, dim=1)
+        vector_features = torch.stack(vector_tokens, dim=1) if vector_tokens else tokens.new_zeros(len(tokens), 0, tokens.shape[-1])
+        return ObservationTokens(tokens, vector_features, image_maps)
 

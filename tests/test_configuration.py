@@ -28,6 +28,7 @@ def test_registered_and_paper_defaults():
         ({"unet_down_dims": [12], "unet_n_groups": 8}, "unet_down_dims"),
         ({"training_stage": "stage3"}, "training_stage"),
         ({"vision_backbone": "vit_b_16"}, "vision_backbone"),
+        ({"denoiser_image_condition": "max"}, "denoiser_image_condition"),
     ],
 )
 def test_settings_that_cannot_work_are_refused(kwargs, match):

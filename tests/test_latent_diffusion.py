@@ -5,6 +5,7 @@ import torch.nn.functional as F  # noqa: N812
 from torch import nn
 
 from lerobot_discrete_policy.latent_diffusion import (
+    DenoiserCondition,
     GemmConv1d,
     GemmConvTranspose1d,
     LatentDiffusion,
@@ -13,6 +14,8 @@ from lerobot_discrete_policy.latent_diffusion import (
     use_gemm_convs_,
     use_int8_gemms_,
 )
+
+from lerobot_discrete_policy.observation_encoder import ObservationTokens
 
 from conftest import make_tiny_config
 
@@ -176,3 +179,24 @@ def test_int8_gemm_convs_are_float32_in_training_close_in_eval_and_follow_weight
         x = torch.randn(2, 64, 8)
         exact = F.conv1d(x, built[0].weight, built[0].bias, padding=2)
         assert (built(x) - exact).norm() / exact.norm() < 0.03
+
+
+def test_denoiser_condition_mean_averages_each_map_and_flatten_keeps_positions(text_encoder_path):
+    cams = ["observation.images.a", "observation.images.b"]
+    vector, maps = torch.randn(3, 2, 16), [torch.randn(3, 16, 2, 2) for _ in cams]
+    obs = ObservationTokens(tokens=torch.empty(3, 0, 16), vector_features=vector, image_maps=maps)
+    swapped = ObservationTokens(obs.tokens, vector, [m.flip(-1) for m in maps])  # objects moved left <-> right
+
+    mean = DenoiserCondition(make_tiny_config(text_encoder_path, cams, hidden_dim=16), 2, [(2, 2)] * 2)
+    assert not list(mean.parameters())  # the paper-default path adds no weights: older checkpoints load
+    expected = torch.cat([vector.flatten(1), *(m.mean(dim=(2, 3)) for m in maps)], dim=-1)
+    assert mean.dim == 4 * 16 and torch.equal(mean(obs), expected) and torch.allclose(mean(swapped), expected)
+
+    cfg = make_tiny_config(text_encoder_path, cams, hidden_dim=16, denoiser_image_condition="flatten")
+    flat = DenoiserCondition(cfg, 2, [(2, 2)] * 2)
+    out = flat(obs)
+    assert flat.dim == 4 * 16 and out.shape == (3, 4 * 16)
+    assert torch.equal(out[:, :32], vector.flatten(1))
+    assert not torch.allclose(flat(swapped)[:, 32:], out[:, 32:])  # where things are reaches the denoiser
+    for proj, m in zip(flat.flatten_proj, maps, strict=True):
+        assert proj.in_features == m[0].numel()

@@ -85,6 +85,27 @@ def test_separate_denoiser_encoder_trains_in_stage_2(text_encoder_path):
     assert any(not torch.equal(v, after[k]) for k, v in before.items())
 
 
+def test_flattened_image_condition_trains_in_stage_2_only_and_survives_a_save_load(text_encoder_path, tmp_path):
+    cams = ["observation.images.a", "observation.images.b"]
+    cfg = make_tiny_config(text_encoder_path, cams, vqvae_steps=1, denoiser_image_condition="flatten",
+                           resize_images_to=[64, 64])
+    policy = DiscretePolicy(cfg)
+    assert [p.in_features for p in policy.denoiser_condition.flatten_proj] == [2 * 2 * cfg.hidden_dim] * 2
+    stage2 = next(g for g in policy.get_optim_params() if g["stage"] == 2)["params"]
+    assert all(any(p is q for q in stage2) for p in policy.denoiser_condition.parameters())
+    batch = make_batch(cfg, text_encoder_path)
+    start = {k: v.clone() for k, v in policy.denoiser_condition.state_dict().items()}
+    _train_steps(policy, batch, 1)  # stage 1: the projection is not trained yet
+    assert all(torch.equal(v, policy.denoiser_condition.state_dict()[k]) for k, v in start.items())
+    _train_steps(policy, batch, 2)
+    assert any(not torch.equal(v, policy.denoiser_condition.state_dict()[k]) for k, v in start.items())
+
+    policy.eval().save_pretrained(tmp_path)
+    loaded = DiscretePolicy.from_pretrained(tmp_path).eval()
+    noise = torch.randn(3, cfg.n_latent, cfg.latent_dim, generator=torch.Generator().manual_seed(0))
+    assert torch.equal(policy.predict_action_chunk(batch, noise=noise), loaded.predict_action_chunk(batch, noise=noise))
+
+
 def test_mixed_precision_inference_gives_float32_actions_close_to_float32(text_encoder_path):
     # lerobot-eval --policy.use_amp=true wraps select_action in torch.autocast (bf16 on CPU); the env needs float32.
     cfg = make_tiny_config(text_encoder_path, ["observation.images.a", "observation.images.b"], vqvae_steps=1)

@@ -59,7 +59,9 @@ def test_tokens_and_condition_shapes(text_encoder_path, n_cameras):
     out = enc(batch, torch.randn(2, 10))
     per_camera = 1  # 32x32 input / stride 32
     assert out.tokens.shape == (2, 2 + n_cameras * per_camera, cfg.hidden_dim)  # language + state + images
-    assert out.global_cond.shape == (2, (2 + n_cameras) * cfg.hidden_dim) == (2, enc.n_groups * cfg.hidden_dim)
+    assert out.vector_features.shape == (2, 2, cfg.hidden_dim) and enc.n_vector == 2
+    assert [m.shape for m in out.image_maps] == [(2, cfg.hidden_dim, 1, 1)] * n_cameras
+    assert enc.image_map_sizes() == [(1, 1)] * n_cameras
 
 
 def test_missing_camera_is_named(text_encoder_path):
