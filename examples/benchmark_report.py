@@ -42,6 +42,9 @@ PEER_NOTES = {
     "discrete:x0_s1twothirds": "as `discrete:x0` with `--policy.vqvae_steps` two thirds of the steps: the vision "
                                "backbone trains only in stage 1 (stage 2 freezes it), so on cameras stage 1 gets "
                                "more of the budget",
+    "discrete:x0_s1twothirds_flat": "as `discrete:x0_s1twothirds` + `--policy.denoiser_image_condition=flatten`: "
+                                    "the denoiser reads each camera's whole feature map (flattened, projected by a "
+                                    "linear layer trained in stage 2), not its average over positions",
     "discrete:x0_sep": "as `discrete:x0` + `--policy.separate_denoiser_encoder=true` (the denoiser's own observation "
                        "encoder, backbone included, trains in stage 2)",
     "diffusion": "no language input",
@@ -59,6 +62,9 @@ ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 # `ABLATION_BASE` on every set both were run on (half of the short CPU budgets in stage 1). The ablations and
 # variants stay measured against `ABLATION_BASE`, the configuration they were run beside.
 HEADLINE = "discrete:x0_s1half"
+# A variant built on another variant is measured against that one (one change at a time), the rest against
+# `ABLATION_BASE`.
+VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
@@ -764,30 +770,32 @@ def headline_table(summary: dict) -> tuple[str, str]:
 
 
 def variant_table(summary: dict) -> str:
-    """Each of our variants (`discrete:<name>`, not the ablations) against `discrete:x0` on every (tier, set,
-    budget) both were run on: the difference and whether it exceeds two standard errors of the seeds' spread."""
+    """Each of our variants (`discrete:<name>`, not the ablations) against its base (`VARIANT_BASES`, else
+    `discrete:x0`) on every (tier, set, budget) both were run on: the difference and whether it exceeds two standard
+    errors of the seeds' spread."""
     variants = sorted({p for pol in summary.values() for p in pol
                        if not is_peer(p) and p != ABLATION_BASE and not p.startswith(ABLATION_PREFIX)})
     out = []
     for v in variants:
+        base_name = VARIANT_BASES.get(v, ABLATION_BASE)
         keys = [k for k in sorted(summary, key=lambda k: (k[0], k[2], k[1]))
-                if v in summary[k] and ABLATION_BASE in summary[k]]
+                if v in summary[k] and base_name in summary[k]]
         if not keys:
             continue
-        out += [f"`{v}` against `{ABLATION_BASE}` (`{v}`: {PEER_NOTES.get(v, 'see its rows')}):", "",
-                f"| tier | set | steps | `{ABLATION_BASE}` (seeds) | `{v}` (seeds) | difference | two standard errors | "
+        out += [f"`{v}` against `{base_name}` (`{v}`: {PEER_NOTES.get(v, 'see its rows')}):", "",
+                f"| tier | set | steps | `{base_name}` (seeds) | `{v}` (seeds) | difference | two standard errors | "
                 "verdict |", "|---|---|---|---|---|---|---|---|"]
         ahead = 0
         for k in keys:
-            (base, _, n_base), (mean, _, n) = summary[k][ABLATION_BASE], summary[k][v]
-            diff, se = _difference(summary[k][v], summary[k][ABLATION_BASE])
+            (base, _, n_base), (mean, _, n) = summary[k][base_name], summary[k][v]
+            diff, se = _difference(summary[k][v], summary[k][base_name])
             ahead += diff > 0
             verdict = ("n/a (a 1-seed row)" if se is None else
                        {1: "better", -1: "worse", 0: "within the seeds' spread"}[_beyond_spread(diff, 2 * se)])
             out.append(f"| {k[0]} | `{k[1]}` | {k[2]} | {base:.1f} ({n_base}) | {mean:.1f} ({n}) | {diff:+.1f} | "
                        f"{'' if se is None else f'{2 * se:.1f}'} | {verdict} |")
         out += ["", f"Ahead on {ahead} of {len(keys)} (set, budget) pairs.", ""]
-    return "\n".join(out) if out else "No variant of ours run beside `discrete:x0` yet.\n"
+    return "\n".join(out) if out else "No variant of ours run beside its base yet.\n"
 
 
 def margin_trend(first: tuple[float, float | None], last: tuple[float, float | None]) -> str:

@@ -253,6 +253,15 @@ def test_variant_table_compares_each_variant_with_discrete_x0_on_the_same_set_an
     assert "| 20 |" not in md and "diffusion" not in md.split("against")[0]
 
 
+def test_a_variant_built_on_another_is_compared_with_that_one():
+    rows = [_mt_row("discrete:x0", 1, 10, 10, ""), _mt_row("discrete:x0_s1twothirds", 1, 30, 30, ""),
+            _mt_row("discrete:x0_s1twothirds_flat", 1, 40, 40, "")]
+    md = variant_table(success_tables(rows)[1])
+    assert "`discrete:x0_s1twothirds_flat` against `discrete:x0_s1twothirds`" in md
+    assert "| S | `reach-v3,push-v3` | 10 | 30.0 (1) | 40.0 (1) | +10.0 |" in md
+    assert "`discrete:x0_s1twothirds` against `discrete:x0`" in md
+
+
 def test_scaling_table_ignores_a_larger_set_that_nests_nothing():
     nested = [_mt_row(HEADLINE, 1, 60, 40, ""),
               {**_mt_row(HEADLINE, 1, 60, 40, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": 70},
