@@ -45,6 +45,8 @@ PEER_NOTES = {
     "discrete:x0_s1twothirds_flat": "as `discrete:x0_s1twothirds` + `--policy.denoiser_image_condition=flatten`: "
                                     "the denoiser reads each camera's whole feature map (flattened, projected by a "
                                     "linear layer trained in stage 2), not its average over positions",
+    "discrete:x0_s1fourfifths_flat": "as `discrete:x0_s1twothirds_flat` with `--policy.vqvae_steps` four fifths of "
+                                     "the steps",
     "discrete:x0_sep": "as `discrete:x0` + `--policy.separate_denoiser_encoder=true` (the denoiser's own observation "
                        "encoder, backbone included, trains in stage 2)",
     "diffusion": "no language input",
@@ -64,7 +66,8 @@ ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 HEADLINE = "discrete:x0_s1half"
 # A variant built on another variant is measured against that one (one change at a time), the rest against
 # `ABLATION_BASE`.
-VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds"}
+VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
+                 "discrete:x0_s1fourfifths_flat": "discrete:x0_s1twothirds_flat"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
