@@ -144,8 +144,10 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
             for ours in (p for p in summary[key] if not is_peer(p)):
                 gap, _, best = _margin(summary[key], ours)
                 target = "meets" if gap >= TARGET_MARGIN else "misses"
+                n = summary[key][ours][2]
+                seeds = "" if n >= 3 else f" on {n} seed{'s' if n > 1 else ''}, fewer than the protocol's 3"
                 out.append(f"`{ours}` minus the best peer (`{best}`): **{gap:+.1f} points** ({target} the "
-                           "+10-point target).")
+                           f"+10-point target{seeds}).")
             out.append("")
         out.append("Commands (one run each; `{seed}` and the dataset root as in the rows' JSON lines):\n")
         for policy, runs in sorted(policies.items()):

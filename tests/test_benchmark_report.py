@@ -40,7 +40,7 @@ def test_success_table_means_spread_and_gap():
     assert summary[("S", "reach-v3,push-v3", 10)]["act"] == (40.0, None, 1)
     assert "| `act` | 50 | 30 | **40.0** | n/a (1 seed) | 1 |" in md
     assert "| `discrete` | 70 | 50 | **60.0** | 14.1 | 1,2 |" in md
-    assert "`discrete` minus the best peer (`act`): **+20.0 points** (meets" in md
+    assert "`discrete` minus the best peer (`act`): **+20.0 points** (meets the +10-point target on 2 seeds, fewer than the protocol's 3)." in md
     gaps = missing(rows, [])
     assert any("3 training seeds" in g and "discrete on Tier S reach-v3,push-v3" in g for g in gaps)
     assert any("Tier S MT10" in g for g in gaps) and any("speed table" in g for g in gaps)
