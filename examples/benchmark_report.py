@@ -308,12 +308,19 @@ def ab_table(rows: list[dict]) -> str:
     if not rows:
         return ""
     out = ["### Inference settings timed side by side (one process, alternating chunks)", "",
-           "| setups (first = reference) | chunks each | chunk p50 ms | against the first |", "|---|---|---|---|"]
+           "| setups (first = reference) | chunks each | chunk p50 ms | against the first | per executed action ms | "
+           "first's speed-up per executed action |", "|---|---|---|---|---|---|"]
     for r in rows:
         first = r["chunk_p50_ms"][r["ab"][0]]
+        steps = r.get("n_action_steps")  # rows before it was recorded have no per-action columns
         for name in r["ab"]:
             ms = r["chunk_p50_ms"][name]
-            out.append(f"| {name} | {r['chunks_timed']} | {ms:.0f} | {100 * (ms - first) / first:+.0f} % |")
+            per_action = speed_up = ""
+            if steps:
+                per_action = f"{ms / steps[name]:.1f}"
+                speed_up = f"{(ms / steps[name]) / (first / steps[r['ab'][0]]):.1f}x"
+            out.append(f"| {name} | {r['chunks_timed']} | {ms:.0f} | {100 * (ms - first) / first:+.0f} % | "
+                       f"{per_action} | {speed_up} |")
     out.append("\nRows of separate processes (the speed table) drift by more than these differences within minutes; "
                "here the setups alternate on the same observations. " + "; ".join(
                    f"{r['date']}, {r['machine']}, {r['torch_threads']} torch threads, commit {r['commit']}: "

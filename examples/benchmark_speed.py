@@ -66,6 +66,8 @@ def setups(models: Path) -> dict[str, tuple[str, dict]]:
         "discrete (paper size)": ("discrete", paper),
         "discrete (paper size + DDIM-5)": ("discrete", {**paper, "num_inference_steps": 5}),
         "discrete (paper size + int8_inference)": ("discrete", {**paper, "int8_inference": True}),
+        "discrete (paper size + DDIM-5 + int8_inference)": ("discrete", {**paper, "num_inference_steps": 5,
+                                                                         "int8_inference": True}),
         "discrete (paper size + use_amp)": ("discrete", {**paper, "use_amp": True}),
         "discrete (paper size + DDIM-5 + use_amp)": ("discrete", {**paper, "num_inference_steps": 5, "use_amp": True}),
         "discrete (paper size + ResNet18)": ("discrete", {**paper, "vision_backbone": "resnet18"}),  # as diffusion
@@ -307,6 +309,7 @@ def ab_inference(names: list[str], models: Path, chunks: int) -> dict:
     return {"ab": names, "chunks_timed": chunks, "torch_threads": torch.get_num_threads(),
             "chunk_p50_ms": {n: round(1000 * statistics.median(t), 1) for n, t in times.items()},
             "chunk_min_ms": {n: round(1000 * min(t), 1) for n, t in times.items()},
+            "n_action_steps": {n: b[0].n_action_steps for n, b in zip(names, built, strict=True)},
             "machine": machine(), "date": utc_stamp(), "commit": package_commit()}
 
 

@@ -424,6 +424,12 @@ def test_ab_table_gives_each_setup_against_the_first_of_its_run():
                                                 "discrete (paper size + int8_inference)": 180.0},
            "machine": "m", "date": "d", "commit": "c", "command": "python examples/benchmark_speed.py --ab x"}
     md = ab_table([row])
-    assert "| discrete (paper size) | 30 | 240 | +0 % |" in md
-    assert "| discrete (paper size + int8_inference) | 30 | 180 | -25 % |" in md
+    assert "| discrete (paper size) | 30 | 240 | +0 % |  |  |" in md  # recorded before n_action_steps was
+    assert "| discrete (paper size + int8_inference) | 30 | 180 | -25 % |  |  |" in md
     assert "`python examples/benchmark_speed.py --ab x`" in md and ab_table([]) == ""
+    peers = {**row, "ab": ["discrete (paper size)", "diffusion (default, DDPM-100)"],
+             "chunk_p50_ms": {"discrete (paper size)": 240.0, "diffusion (default, DDPM-100)": 16000.0},
+             "n_action_steps": {"discrete (paper size)": 16, "diffusion (default, DDPM-100)": 8}}
+    md = ab_table([peers])
+    assert "| discrete (paper size) | 30 | 240 | +0 % | 15.0 | 1.0x |" in md
+    assert "| diffusion (default, DDPM-100) | 30 | 16000 | +6567 % | 2000.0 | 133.3x |" in md
