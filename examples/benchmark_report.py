@@ -309,20 +309,24 @@ def ab_table(rows: list[dict]) -> str:
         return ""
     out = ["### Inference settings timed side by side (one process, alternating chunks)", "",
            "| setups (first = reference) | chunks each | chunk p50 ms | against the first | per executed action ms | "
-           "first's speed-up per executed action |", "|---|---|---|---|---|---|"]
+           "per executed action, against the first |", "|---|---|---|---|---|---|"]
     for r in rows:
         first = r["chunk_p50_ms"][r["ab"][0]]
         steps = r.get("n_action_steps")  # rows before it was recorded have no per-action columns
         for name in r["ab"]:
             ms = r["chunk_p50_ms"][name]
             per_action = speed_up = ""
+            if steps and name != r["ab"][0]:
+                ratio = (ms / steps[name]) / (first / steps[r["ab"][0]])
+                speed_up = f"{ratio:.1f}x slower" if ratio >= 1 else f"{1 / ratio:.1f}x faster"
             if steps:
                 per_action = f"{ms / steps[name]:.1f}"
-                speed_up = f"{(ms / steps[name]) / (first / steps[r['ab'][0]]):.1f}x"
             out.append(f"| {name} | {r['chunks_timed']} | {ms:.0f} | {100 * (ms - first) / first:+.0f} % | "
                        f"{per_action} | {speed_up} |")
     out.append("\nRows of separate processes (the speed table) drift by more than these differences within minutes; "
-               "here the setups alternate on the same observations. " + "; ".join(
+               "here the setups alternate on the same observations. Per executed action: the chunk's p50 over the "
+               "actions executed from it (`n_action_steps`; the queue's pops, under 1 ms each, not counted). "
+               + "; ".join(
                    f"{r['date']}, {r['machine']}, {r['torch_threads']} torch threads, commit {r['commit']}: "
                    f"`{r['command']}`" for r in rows) + ".\n")
     return "\n".join(out)

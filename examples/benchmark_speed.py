@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import os
 import resource
 import shlex
@@ -338,12 +339,14 @@ def main() -> None:
     parser.add_argument("--profile", action="store_true",
                         help="also record the top operators (torch.profiler) of Discrete Policy's inference chunk, "
                              "DDIM denoising and training steps")
-    parser.add_argument("--ab", default=None, help="comma list of setups to time in one process, alternating chunks")
+    parser.add_argument("--ab", default=None, help="comma list (no space after each comma) of setups to time in one "
+                                                   "process, alternating chunks")
     parser.add_argument("--ab_chunks", type=int, default=30, help="timed chunks per setup with --ab")
     parser.add_argument("--child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.ab:
-        row = ab_inference(args.ab.split(","), args.models, args.ab_chunks)
+        # Setup names may hold ", " ("diffusion (default, DDPM-100)"): only a comma without a space separates.
+        row = ab_inference(re.split(r",(?! )", args.ab), args.models, args.ab_chunks)
         row["command"] = "python examples/benchmark_speed.py " + shlex.join(sys.argv[1:])
         with args.out.open("a") as f:
             f.write(json.dumps(row) + "\n")

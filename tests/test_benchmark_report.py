@@ -431,5 +431,9 @@ def test_ab_table_gives_each_setup_against_the_first_of_its_run():
              "chunk_p50_ms": {"discrete (paper size)": 240.0, "diffusion (default, DDPM-100)": 16000.0},
              "n_action_steps": {"discrete (paper size)": 16, "diffusion (default, DDPM-100)": 8}}
     md = ab_table([peers])
-    assert "| discrete (paper size) | 30 | 240 | +0 % | 15.0 | 1.0x |" in md
-    assert "| diffusion (default, DDPM-100) | 30 | 16000 | +6567 % | 2000.0 | 133.3x |" in md
+    assert "| discrete (paper size) | 30 | 240 | +0 % | 15.0 |  |" in md
+    assert "| diffusion (default, DDPM-100) | 30 | 16000 | +6567 % | 2000.0 | 133.3x slower |" in md
+    act = {**peers, "ab": ["discrete (paper size)", "act (default)"],
+           "chunk_p50_ms": {"discrete (paper size)": 240.0, "act (default)": 80.0},
+           "n_action_steps": {"discrete (paper size)": 16, "act (default)": 100}}
+    assert "| act (default) | 30 | 80 | -67 % | 0.8 | 18.8x faster |" in ab_table([act])
