@@ -169,18 +169,20 @@ class ObservationEncoder(nn.Module):
 
     @torch.no_grad()
     def image_map_sizes(self) -> list[tuple[int, int]]:
-        """(h, w) of each camera's feature map at the size it is fed, found by running the backbone once on zeros."""
-        sizes = []
-        for key in self.camera_keys:
-            hw = self.config.resize_images_to or self.config.image_features[key].shape[1:]
-            backbone = self.backbones[0]
-            device = backbone.mean.device
-            film_dim = backbone.films[0].proj.in_features if backbone.films is not None else None
-            cond = torch.zeros(1, film_dim, device=device) if film_dim is not None else None
-            was_training = backbone.training
-            sizes.append(tuple(backbone.eval()(torch.zeros(1, 3, *hw, device=device), cond).shape[-2:]))
-            backbone.train(was_training)
-        return sizes
+        """(h, w) of each camera's feature map at the size it is fed, found by running the backbone once on zeros
+        per distinct input size."""
+        if not self.camera_keys:
+            return []
+        given = self.config.resize_images_to
+        inputs = [tuple(given or self.config.image_features[k].shape[1:]) for k in self.camera_keys]
+        backbone = self.backbones[0]
+        device = backbone.mean.device
+        cond = torch.zeros(1, backbone.films[0].proj.in_features, device=device) if backbone.films else None
+        was_training = backbone.training
+        backbone.eval()
+        sizes = {hw: tuple(backbone(torch.zeros(1, 3, *hw, device=device), cond).shape[-2:]) for hw in set(inputs)}
+        backbone.train(was_training)
+        return [sizes[hw] for hw in inputs]
 
     @staticmethod
     def _mlp(in_dim: int, out_dim: int) -> nn.Sequential:
@@ -234,6 +236,8 @@ class ObservationEncoder(nn.Module):
                 f = f + self.image_pos(f) + self.camera_embed[i][None, :, None, None]
                 tokens.append(f.flatten(2).transpose(1, 2))
         tokens = torch.cat(tokens, dim=1)
-        vector_features = torch.stack(vector_tokens, dim=1) if vector_tokens else tokens.new_zeros(len(tokens), 0, tokens.shape[-1])
+        vector_features = (
+            torch.stack(vector_tokens, dim=1) if vector_tokens else tokens.new_zeros(len(tokens), 0, tokens.shape[-1])
+        )
         return ObservationTokens(tokens, vector_features, image_maps)
 
