@@ -291,10 +291,10 @@ def run_one(name: str, models: Path, args) -> dict:
 def ab_inference(names: list[str], models: Path, chunks: int) -> dict:
     """Chunk latency of setups built in this process, one chunk of each in turn on the same observation (first
     round: warm-up, not timed)."""
-    built = []
+    table, built = setups(models), []
     for name in names:
         torch.manual_seed(0)
-        cfg, policy, pre, post = build(*setups(models)[name])
+        cfg, policy, pre, post = build(*table[name])
         built.append((cfg, policy.eval(), pre, post))
     g = torch.Generator().manual_seed(0)
     times: dict[str, list[float]] = {name: [] for name in names}
