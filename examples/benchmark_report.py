@@ -284,7 +284,9 @@ def speed_table(rows: list[dict]) -> str:
 
 # benchmark_speed.py's paper-size model under other inference settings
 INFERENCE_SETUPS = ("discrete (paper size + DDIM-5)", "discrete (paper size + int8_inference)",
-                    "discrete (paper size + use_amp)", "discrete (paper size + DDIM-5 + use_amp)")
+                    "discrete (paper size + DDIM-5 + int8_inference)", "discrete (paper size + use_amp)",
+                    "discrete (paper size + DDIM-5 + use_amp)", "discrete (paper size, from-scratch backbone)",
+                    "discrete (paper size, from-scratch backbone + DDIM-5 + int8_inference)")
 
 
 def speed_ratio_line(row: dict, ddpm: dict | None, act: dict | None, act_amp: dict | None) -> str | None:
@@ -1077,10 +1079,14 @@ the harness command named next to it); do not edit by hand.
 
 ## Speed (two 224x224 cameras, batch 1, random weights)
 
-Setups: `discrete (paper size)` = the defaults (EfficientNet-B3, a random-weight DistilBERT-base with BERT's uncased
+Setups: `discrete (paper size)` = the defaults (EfficientNet-B3 as the default ImageNet weights build it, with
+frozen batch norms, read from a random-valued weights file; a random-weight DistilBERT-base with BERT's uncased
 tokenizer, hidden 512, encoder 4 / decoder 7 layers, codebook 1024 x 128, 8 latent tokens, chunk 32 of which 16 are
-executed, DDIM-10, UNet [256,512,1024]); `discrete (paper size + ResNet18)` = the same with Diffusion Policy's
-ResNet18 backbones (training throughput at equal backbone); `+ DDIM-5` / `+ use_amp`: the paper-size model with 5
+executed, DDIM-10, UNet [256,512,1024]); `, from-scratch backbone` = the same with `pretrained_backbone_weights=None`
+(GroupNorm in place of the frozen norms, as the success tiers train): every row measured before 2026-12-16 19:00 UTC
+was this one, under the name without the suffix (renamed in the results files: `setup_renamed_from`);
+`discrete (paper size + ResNet18)` = the same with Diffusion Policy's default backbone (ResNet18 from scratch,
+GroupNorm; training throughput at equal backbone); `+ DDIM-5` / `+ use_amp`: the paper-size model with 5
 DDIM steps / under LeRobot's `use_amp` (bf16 autocast on CPU, as `lerobot-eval --policy.use_amp=true` runs it),
 `act (default + use_amp)` likewise; `discrete (CPU flag set)` = examples/cpu_policy_flags.sh with the offline
 MiniLM; LeRobot's policies at their 0.6.1 defaults (ResNet18 backbones for `diffusion` and `act`, CLIP ViT-B/16's

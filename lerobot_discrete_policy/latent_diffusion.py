@@ -34,6 +34,7 @@ from torch import Tensor, nn
 
 from .configuration_discrete import DiscreteConfig
 from .distributed import all_reduce_sum_
+from .inference_cache import weights_key
 from .observation_encoder import ObservationTokens
 
 
@@ -51,7 +52,7 @@ class GemmWeights:
     weight: Tensor
     weight_matrix: Tensor | None = None  # set by `gemm_weights_cast_once` for the duration of one DDIM chunk
     int8_inference: bool = False
-    _int8_weight: tuple[tuple[int | None, int], torch.ScriptObject] | None = None  # ((version, data_ptr), packed)
+    _int8_weight: tuple[tuple, torch.ScriptObject] | None = None  # (weights_key, packed)
 
     def gemm_matrix(self) -> Tensor:
         """The weight as the `F.linear` matrix: (out_features, in_features)."""
@@ -60,8 +61,7 @@ class GemmWeights:
     def gemm(self, x: Tensor, bias: Tensor | None) -> Tensor:
         """x: (B, T, in_features) -> (B, T, out_features) = `F.linear(x, gemm_matrix(), bias)`."""
         if self.int8_inference and not self.training and not torch.is_grad_enabled():
-            # An inference tensor (a model built under `inference_mode`) has no version counter: keyed on storage.
-            key = (None if self.weight.is_inference() else self.weight._version, self.weight.data_ptr())
+            key = weights_key([self.weight])
             if self._int8_weight is None or self._int8_weight[0] != key:
                 self._int8_weight = (key, pack_int8_linear(self.gemm_matrix().detach(), bias))
             return torch.ops.quantized.linear_dynamic(x.float().contiguous(), self._int8_weight[1], True)

@@ -6,6 +6,7 @@ MLP to 512; every observation feature becomes a token the VQ-VAE decoder attends
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import torch
@@ -17,6 +18,7 @@ from torch import Tensor, nn
 from torchvision.ops.misc import FrozenBatchNorm2d
 
 from .configuration_discrete import DiscreteConfig
+from .inference_cache import weights_key
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -80,12 +82,57 @@ def _replace_batchnorm(module: nn.Module, pretrained: bool) -> nn.Module:
     return module
 
 
+def _conv_with_frozen_batchnorm(conv: nn.Conv2d, norm: FrozenBatchNorm2d) -> nn.Conv2d:
+    """The convolution `norm(conv(x))` is: weight `W * s`, bias `(c - mean) * s + beta`, `s = gamma / sqrt(var + eps)`."""
+    scale = norm.weight * (norm.running_var + norm.eps).rsqrt()
+    folded = nn.Conv2d(
+        conv.in_channels, conv.out_channels, conv.kernel_size, conv.stride, conv.padding, conv.dilation,
+        conv.groups, bias=True, padding_mode=conv.padding_mode, device=conv.weight.device, dtype=conv.weight.dtype,
+    )  # fmt: skip
+    conv_bias = conv.bias if conv.bias is not None else torch.zeros_like(scale)
+    with torch.no_grad():
+        folded.weight.copy_(conv.weight * scale.view(-1, 1, 1, 1))
+        folded.bias.copy_((conv_bias - norm.running_mean) * scale + norm.bias)
+    return folded.requires_grad_(False)
+
+
+def fold_frozen_batchnorm_(module: nn.Module) -> nn.Module:
+    """Folds every `FrozenBatchNorm2d` into the convolution that feeds it, in place (the norm becomes the identity);
+    same outputs to float rounding. Returns `module`.
+
+    The pairs torchvision builds: consecutive children of an `nn.Sequential` (EfficientNet's
+    `Conv2dNormActivation`, ResNet's stem and downsample) and a ResNet block's `convN` / `bnN`.
+    """
+    for parent in list(module.modules()):
+        names = list(parent._modules)
+        for i, name in enumerate(names):
+            norm = parent._modules[name]
+            if not isinstance(norm, FrozenBatchNorm2d):
+                continue
+            if isinstance(parent, nn.Sequential):
+                conv_name = names[i - 1] if i > 0 else None
+            else:
+                conv_name = "conv" + name[2:] if name.startswith("bn") else None
+            conv = parent._modules.get(conv_name) if conv_name is not None else None
+            if isinstance(conv, nn.Conv2d):
+                setattr(parent, conv_name, _conv_with_frozen_batchnorm(conv, norm))
+                setattr(parent, name, nn.Identity())
+    return module
+
+
 def _out_channels(stage: nn.Module) -> int:
     return [m for m in stage.modules() if isinstance(m, nn.Conv2d)][-1].out_channels
 
 
 class FiLMVisionBackbone(nn.Module):
-    """A torchvision EfficientNet/ResNet whose stages are each followed by a FiLM layer on the instruction."""
+    """A torchvision EfficientNet/ResNet whose stages are each followed by a FiLM layer on the instruction.
+
+    With pretrained weights (frozen batch norms), an eval-mode forward without autograd (`select_action`) runs a
+    copy with every norm folded into its convolution (`fold_frozen_batchnorm_`), made once and remade when any
+    weight changes (an optimizer step or `load_state_dict` bumps its version; a move changes its storage). Why: a
+    frozen norm is a per-channel affine map that costs a full pass over every activation (EfficientNet-B3, two
+    224 x 224 cameras: about a quarter of the backbone's time). The copy holds a second set of backbone weights.
+    """
 
     def __init__(self, name: str, weights: str | None, cond_dim: int | None):
         super().__init__()
@@ -106,9 +153,30 @@ class FiLMVisionBackbone(nn.Module):
         self.out_channels = _out_channels(self.head if name.startswith("efficientnet") else stages[-1])
         self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
+        self.has_frozen_batchnorm = any(isinstance(m, FrozenBatchNorm2d) for m in self.modules())
+        self._folded: tuple[tuple, FiLMVisionBackbone] | None = None  # (weights_key, folded copy); not a submodule
+        # Walking the module tree once per call costs ~1 ms at batch 1; its modules are fixed after construction.
+        self._own_modules = list(self.modules())
 
     def forward(self, images: Tensor, cond: Tensor | None) -> Tensor:
         """images: (N, 3, H, W) in [0, 1]; cond: (N, cond_dim) or None -> (N, out_channels, h, w)."""
+        if self.has_frozen_batchnorm and not self.training and not torch.is_grad_enabled():
+            return self.folded_copy().extract(images, cond)
+        return self.extract(images, cond)
+
+    def folded_copy(self) -> FiLMVisionBackbone:
+        """This backbone with its frozen norms folded into its convolutions, remade when a weight has changed."""
+        tensors = (t for m in self._own_modules for d in (m._parameters, m._buffers) for t in d.values())
+        key = weights_key(t for t in tensors if t is not None)
+        if self._folded is None or self._folded[0] != key:
+            self._folded = None  # not deep-copied into the copy
+            folded = fold_frozen_batchnorm_(copy.deepcopy(self)).eval().requires_grad_(False)
+            folded.has_frozen_batchnorm = False
+            self._folded = (key, folded)
+        return self._folded[1]
+
+    def extract(self, images: Tensor, cond: Tensor | None) -> Tensor:
+        """The feature maps: images (N, 3, H, W) in [0, 1]; cond (N, cond_dim) or None -> (N, out_channels, h, w)."""
         # oneDNN's CPU convolutions run faster on channels-last (NHWC) activations (EfficientNet-B3 at 224 x 224,
         # batch 1: 56 -> 50 ms) and give the same features. Only the activations: safetensors saves contiguous
         # weights only, so the parameters keep the default layout.
@@ -180,7 +248,8 @@ class ObservationEncoder(nn.Module):
         cond = torch.zeros(1, backbone.films[0].proj.in_features, device=device) if backbone.films else None
         was_training = backbone.training
         backbone.eval()
-        sizes = {hw: tuple(backbone(torch.zeros(1, 3, *hw, device=device), cond).shape[-2:]) for hw in set(inputs)}
+        zeros = {hw: torch.zeros(1, 3, *hw, device=device) for hw in set(inputs)}
+        sizes = {hw: tuple(backbone.extract(x, cond).shape[-2:]) for hw, x in zeros.items()}
         backbone.train(was_training)
         return [sizes[hw] for hw in inputs]
 

@@ -1,9 +1,42 @@
+import sys
+from pathlib import Path
+
 import pytest
 import torch
+from torchvision.ops.misc import FrozenBatchNorm2d
 
 from lerobot_discrete_policy.observation_encoder import FiLM, FiLMVisionBackbone, ObservationEncoder
 
 from conftest import make_tiny_config
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+from offline_models import make_random_torchvision_weights  # noqa: E402
+
+PRETRAINED = {"resnet18": "ResNet18_Weights.IMAGENET1K_V1", "efficientnet_b0": "EfficientNet_B0_Weights.IMAGENET1K_V1"}
+
+
+@pytest.fixture(scope="session")
+def torch_home(tmp_path_factory) -> Path:
+    """A torch hub cache holding random-valued files of the pretrained backbones (none can be downloaded here)."""
+    home = tmp_path_factory.mktemp("torch_home")
+    for weights in PRETRAINED.values():
+        make_random_torchvision_weights(home, weights)
+    return home
+
+
+def pretrained_backbone(name: str, torch_home: Path, monkeypatch) -> FiLMVisionBackbone:
+    """A backbone built through torchvision's pretrained-weights path, with non-trivial norms and FiLM layers."""
+    monkeypatch.setenv("TORCH_HOME", str(torch_home))
+    torch.manual_seed(0)
+    bb = FiLMVisionBackbone(name, PRETRAINED[name], cond_dim=4).eval()
+    with torch.no_grad():
+        for m in bb.modules():
+            if isinstance(m, FrozenBatchNorm2d):
+                m.weight.uniform_(0.5, 1.5), m.bias.normal_(std=0.1)
+                m.running_mean.normal_(std=0.1), m.running_var.uniform_(0.5, 2.0)
+        for film in bb.films:
+            torch.nn.init.normal_(film.proj.weight, std=0.1)
+    return bb
 
 
 def test_film_is_identity_at_init():
@@ -38,6 +71,36 @@ def test_backbone_runs_channels_last_and_gives_the_default_layouts_features():
     reference = bb.head(x)
     assert reference.is_contiguous() and torch.allclose(out, reference, atol=1e-5)
     assert all(p.is_contiguous() for p in bb.parameters())  # safetensors can save them
+
+
+@pytest.mark.parametrize("name", ["resnet18", "efficientnet_b0"])
+def test_inference_folds_every_frozen_norm_into_its_convolution_with_the_same_features(name, torch_home, monkeypatch):
+    bb = pretrained_backbone(name, torch_home, monkeypatch)
+    keys = set(bb.state_dict())
+    images, cond = torch.rand(2, 3, 64, 64), torch.randn(2, 4)
+    reference = bb.extract(images, cond)  # the layers as trained: convolution, then the frozen norm
+    assert bb(images, cond).requires_grad and bb._folded is None  # a forward that records gradients is not folded
+    with torch.inference_mode():
+        out = bb(images, cond)
+    folded = bb._folded[1]
+    assert not any(isinstance(m, FrozenBatchNorm2d) for m in folded.modules())
+    assert sum(isinstance(m, FrozenBatchNorm2d) for m in bb.modules()) > 10 and set(bb.state_dict()) == keys
+    assert torch.allclose(out, reference, rtol=1e-4, atol=1e-4 * reference.abs().max().item())
+
+
+def test_the_folded_copy_is_reused_until_a_weight_changes(torch_home, monkeypatch):
+    bb = pretrained_backbone("resnet18", torch_home, monkeypatch)
+    images, cond = torch.rand(1, 3, 64, 64), torch.randn(1, 4)
+    with torch.no_grad():
+        bb(images, cond)
+        first = bb._folded[1]
+        bb(images, cond)
+        assert bb._folded[1] is first
+        bb.stem[0].weight.mul_(1.5)  # an optimizer step writes the weights in place
+        out = bb(images, cond)
+        assert bb._folded[1] is not first
+        reference = bb.extract(images, cond)
+    assert torch.allclose(out, reference, rtol=1e-4, atol=1e-4 * reference.abs().max().item())
 
 
 def test_film_makes_features_depend_on_language_once_trained():
