@@ -996,7 +996,7 @@ def main() -> None:
     if before_after_md:
         before_after_md = (
             "### Our own bottlenecks, before -> after\n\nThe breakdown above puts most of a paper-size chunk in DDIM "
-            "denoising. Six changes, each exact (tested against the computation it replaces): (1) each UNet block's "
+            "denoising. Seven changes, each exact (tested against the computation it replaces): (1) each UNet block's "
             "FiLM layer reads [step embedding, observation] and the observation part (42 % of the UNet's weights at "
             "the paper size) is the same at every DDIM step; it is computed once per chunk "
             "(`FiLMResidualBlock1d.observation_film`, from `21282b1`). (2) The UNet's 1-D convolutions run as unfold + "
@@ -1010,7 +1010,12 @@ def main() -> None:
             "convolutions are faster on them (EfficientNet-B3, batch 1, 224 x 224: 56 -> 50 ms in an interleaved A/B). "
             "(6) The step embedding's share of every FiLM layer is computed for all DDIM steps of a chunk in one "
             "matrix multiply (`LatentUnet1d.step_film`, from `0ea1192`), which reads those weights once per chunk "
-            "instead of once per step. Not exact, and so an option (`--policy.int8_inference=true`, its own row in "
+            "instead of once per step. (7) With pretrained backbone weights (the default), inference runs a copy of "
+            "the backbone with each frozen batch norm folded into its convolution (`fold_frozen_batchnorm_`, remade "
+            "when a weight changes; from `77dce51`): a frozen norm is a per-channel affine map, and it cost a full "
+            "pass over every activation (the `discrete (paper size ...)` rows at `3b887a2` run it unfolded; "
+            "`, norms not folded` in the side-by-side table is the same model in one process). Not exact, and so "
+            "an option (`--policy.int8_inference=true`, its own row in "
             "the speed table): the UNet's convolutions read int8 weights. The frozen text encoder "
             "was already cached per instruction. Rows hours apart ran on different sessions of this machine class, "
             "whose speed differs by more than these changes (`21282b1` -> `1a48e12` changed no package code), so "

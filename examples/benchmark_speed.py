@@ -83,6 +83,10 @@ def setups(models: Path) -> dict[str, tuple[str, dict]]:
         "discrete (paper size + int8_inference)": ("discrete", {**paper, "int8_inference": True}),
         "discrete (paper size + DDIM-5 + int8_inference)": ("discrete", {**paper, "num_inference_steps": 5,
                                                                          "int8_inference": True}),
+        # The same model with its frozen norms run as trained (not folded into the convolutions): the before of
+        # the fold, for an A/B in one process (`_unfolded` is not a config field: `build` applies it).
+        "discrete (paper size + DDIM-5 + int8_inference, norms not folded)": (
+            "discrete", {**paper, "num_inference_steps": 5, "int8_inference": True, "_unfolded": True}),
         "discrete (paper size + use_amp)": ("discrete", {**paper, "use_amp": True}),
         "discrete (paper size + DDIM-5 + use_amp)": ("discrete", {**paper, "num_inference_steps": 5, "use_amp": True}),
         # Diffusion Policy's default backbone: ResNet18 from scratch with GroupNorm.
@@ -108,6 +112,10 @@ def build(policy_type: str, overrides: dict):
 
     import lerobot_discrete_policy  # noqa: F401  (registers `discrete`)
 
+    from lerobot_discrete_policy.observation_encoder import FiLMVisionBackbone
+
+    overrides = dict(overrides)
+    unfolded = overrides.pop("_unfolded", False)
     cfg = make_policy_config(policy_type, device="cpu", push_to_hub=False, **overrides)
     cfg.input_features = {k: PolicyFeature(FeatureType.VISUAL, (3, 224, 224)) for k in CAMERAS}
     cfg.input_features["observation.state"] = PolicyFeature(FeatureType.STATE, (4,))
@@ -119,6 +127,9 @@ def build(policy_type: str, overrides: dict):
 
     stats = {k: unit_stats(tuple(f.shape)) for k, f in {**cfg.input_features, **cfg.output_features}.items()}
     policy = get_policy_class(policy_type)(cfg)
+    for m in policy.modules() if unfolded else ():
+        if isinstance(m, FiLMVisionBackbone):
+            m.has_frozen_batchnorm = False  # its forward then never takes the folded copy
     pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
     return cfg, policy, pre, post
 
