@@ -83,7 +83,8 @@ def _replace_batchnorm(module: nn.Module, pretrained: bool) -> nn.Module:
 
 
 def _conv_with_frozen_batchnorm(conv: nn.Conv2d, norm: FrozenBatchNorm2d) -> nn.Conv2d:
-    """The convolution `norm(conv(x))` is: weight `W * s`, bias `(c - mean) * s + beta`, `s = gamma / sqrt(var + eps)`."""
+    """The one convolution `norm(conv(x))` is: weight `W * s`, bias `(c - mean) * s + beta`,
+    `s = gamma / sqrt(var + eps)`."""
     scale = norm.weight * (norm.running_var + norm.eps).rsqrt()
     folded = nn.Conv2d(
         conv.in_channels, conv.out_channels, conv.kernel_size, conv.stride, conv.padding, conv.dilation,
