@@ -22,14 +22,10 @@ import json
 import os
 import shlex
 import shutil
-import sys
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "examples"))
-
-from benchmark_success import per_task_success, row_run_folder, run_env, run_logged  # noqa: E402
-from provenance import machine, repo_commit, utc_stamp  # noqa: E402
+from benchmark_success import per_task_success, row_run_folder, run_env, run_logged
+from provenance import REPO, machine, repo_commit, utc_stamp
 
 
 def setting_eval_cmd(eval_cmd: str, name: str, flags: list[str]) -> tuple[list[str], Path]:

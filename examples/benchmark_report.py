@@ -22,9 +22,9 @@ from collections import defaultdict
 from datetime import datetime
 from pathlib import Path
 
+from provenance import REPO
 from run_layout import legacy_run_folder, run_folder, tier_dir
 
-REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "examples" / "results"
 FIGURES = REPO / "examples" / "figures"
 PEER_NOTES = {

@@ -43,12 +43,9 @@ from pathlib import Path
 
 import torch
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "examples"))
+from provenance import REPO, machine, utc_stamp
 
-from provenance import machine, utc_stamp  # noqa: E402
-
-from lerobot_discrete_policy.configuration_discrete import DiscreteConfig  # noqa: E402
+from lerobot_discrete_policy.configuration_discrete import DiscreteConfig
 
 CAMERAS = ("observation.images.left", "observation.images.right")
 INSTRUCTION = "Push the puck to a goal"

@@ -59,14 +59,11 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "examples"))
+from offline_models import make_random_clip
+from provenance import REPO, machine, repo_commit, utc_stamp
+from run_layout import legacy_run_folder, run_folder
 
-from offline_models import make_random_clip  # noqa: E402
-from provenance import machine, repo_commit, utc_stamp  # noqa: E402
-from run_layout import legacy_run_folder, run_folder  # noqa: E402
-
-from lerobot_discrete_policy.metaworld_demos import resolve_groups, resolve_tasks  # noqa: E402
+from lerobot_discrete_policy.metaworld_demos import resolve_groups, resolve_tasks
 
 PEERS = ("discrete", "diffusion", "act", "multi_task_dit")
 TIER_V_CAMERAS = ("corner2", "corner3")
