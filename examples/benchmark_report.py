@@ -282,10 +282,12 @@ def speed_table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-# benchmark_speed.py's paper-size model under other inference settings
+# benchmark_speed.py's paper-size rows besides the default: other inference settings, and the from-scratch backbone
 INFERENCE_SETUPS = ("discrete (paper size + DDIM-5)", "discrete (paper size + int8_inference)",
-                    "discrete (paper size + DDIM-5 + int8_inference)", "discrete (paper size + use_amp)",
-                    "discrete (paper size + DDIM-5 + use_amp)", "discrete (paper size, from-scratch backbone)",
+                    "discrete (paper size + DDIM-5 + int8_inference)",
+                    "discrete (paper size + DDIM-5 + int8_inference, whole chunk executed)",
+                    "discrete (paper size + use_amp)", "discrete (paper size + DDIM-5 + use_amp)",
+                    "discrete (paper size, from-scratch backbone)",
                     "discrete (paper size, from-scratch backbone + DDIM-5 + int8_inference)")
 
 
@@ -1093,7 +1095,9 @@ was this one, under the name without the suffix (renamed in the results files: `
 `discrete (paper size + ResNet18)` = the same with Diffusion Policy's default backbone (ResNet18 from scratch,
 GroupNorm; training throughput at equal backbone); `+ DDIM-5` / `+ use_amp`: the paper-size model with 5
 DDIM steps / under LeRobot's `use_amp` (bf16 autocast on CPU, as `lerobot-eval --policy.use_amp=true` runs it),
-`act (default + use_amp)` likewise; `discrete (CPU flag set)` = examples/cpu_policy_flags.sh with the offline
+`act (default + use_amp)` likewise; `, whole chunk executed`: all 32 actions of each chunk run before the next
+(`--policy.n_action_steps=32`), half the chunks per action, as ACT runs its whole 100-action chunk (what re-planning
+half as often costs in success: the `whole_chunk` rows below); `discrete (CPU flag set)` = examples/cpu_policy_flags.sh with the offline
 MiniLM; LeRobot's policies at their 0.6.1 defaults (ResNet18 backbones for `diffusion` and `act`, CLIP ViT-B/16's
 architecture for `multi_task_dit`), random weights. Per executed action = all `select_action` calls of the rollout
 (chunk-predicting and queue-popping) divided by their number.

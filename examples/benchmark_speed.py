@@ -80,6 +80,10 @@ def setups(models: Path) -> dict[str, tuple[str, dict]]:
         "discrete (paper size + int8_inference)": ("discrete", {**paper, "int8_inference": True}),
         "discrete (paper size + DDIM-5 + int8_inference)": ("discrete", {**paper, "num_inference_steps": 5,
                                                                          "int8_inference": True}),
+        # Every action of the 32-action chunk executed before re-planning (default: 16): half the chunks per
+        # action; what it costs in success is BENCHMARKS' "Inference settings" (`whole_chunk` rows).
+        "discrete (paper size + DDIM-5 + int8_inference, whole chunk executed)": (
+            "discrete", {**paper, "num_inference_steps": 5, "int8_inference": True, "n_action_steps": 32}),
         # The same model with its frozen norms run as trained (not folded into the convolutions): the before of
         # the fold, for an A/B in one process (`_unfolded` is not a config field: `build` applies it).
         "discrete (paper size + DDIM-5 + int8_inference, norms not folded)": (
