@@ -353,11 +353,18 @@ def package_commit() -> str:
     return commit + ("+dirty" if dirty else "")
 
 
+def setup_names(arg: str) -> list[str]:
+    """A command line's comma list of setups: split at each comma not followed by a space, since names such as
+    `diffusion (default, DDPM-100)` hold ", "."""
+    return re.split(r",(?! )", arg)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, required=True, help="JSON lines, one per setup (appended)")
     parser.add_argument("--models", type=Path, default=REPO / "outputs" / "bench", help="where random models go")
-    parser.add_argument("--only", default=None, help="comma list of setup names or policy types")
+    parser.add_argument("--only", default=None, help="comma list (no space after each comma) of setup names or "
+                                                     "policy types")
     parser.add_argument("--budget_s", type=float, default=60.0, help="inference time per setup, at least")
     parser.add_argument("--min_chunks", type=int, default=3)
     parser.add_argument("--max_chunks", type=int, default=100)
@@ -372,8 +379,7 @@ def main() -> None:
     parser.add_argument("--child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.ab:
-        # Setup names may hold ", " ("diffusion (default, DDPM-100)"): only a comma without a space separates.
-        row = ab_inference(re.split(r",(?! )", args.ab), args.models, args.ab_chunks)
+        row = ab_inference(setup_names(args.ab), args.models, args.ab_chunks)
         row["command"] = "python examples/benchmark_speed.py " + shlex.join(sys.argv[1:])
         with args.out.open("a") as f:
             f.write(json.dumps(row) + "\n")
@@ -384,7 +390,7 @@ def main() -> None:
         return
     names = list(setups(args.models))
     if args.only:
-        wanted = args.only.split(",")
+        wanted = setup_names(args.only)
         names = [n for n in names if n in wanted or n.split(" ")[0] in wanted]
     bandwidth = memory_read_GBps()  # here, not in a setup's process: the 1 GiB would count in its peak memory
     for name in names:
