@@ -1097,8 +1097,8 @@ GroupNorm; training throughput at equal backbone); `+ DDIM-5` / `+ use_amp`: the
 DDIM steps / under LeRobot's `use_amp` (bf16 autocast on CPU, as `lerobot-eval --policy.use_amp=true` runs it),
 `act (default + use_amp)` likewise; `, whole chunk executed`: all 32 actions of each chunk run before the next
 (`--policy.n_action_steps=32`), half the chunks per action, as ACT runs its whole 100-action chunk (what re-planning
-half as often costs in success: the `whole_chunk` rows below); `discrete (CPU flag set)` = examples/cpu_policy_flags.sh with the offline
-MiniLM; LeRobot's policies at their 0.6.1 defaults (ResNet18 backbones for `diffusion` and `act`, CLIP ViT-B/16's
+half as often costs in success: the `whole_chunk` rows below); `discrete (CPU flag set)` =
+examples/cpu_policy_flags.sh with the offline MiniLM; LeRobot's policies at their 0.6.1 defaults (ResNet18 backbones for `diffusion` and `act`, CLIP ViT-B/16's
 architecture for `multi_task_dit`), random weights. Per executed action = all `select_action` calls of the rollout
 (chunk-predicting and queue-popping) divided by their number.
 
