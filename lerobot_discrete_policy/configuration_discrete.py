@@ -78,7 +78,10 @@ class DiscreteConfig(PreTrainedConfig):
     Latent diffusion model (stage 2):
         separate_denoiser_encoder: False: the denoiser is conditioned on the frozen stage-1 observation encoder
             (no image backbone to train in stage 2, features are those the decoder reads). True: the denoiser gets
-            its own observation encoder, trained in stage 2.
+            its own observation encoder, a copy of the stage-1 one taken at the first stage-2 step and fine-tuned
+            with the denoiser at the stage-1 learning rates (`optimizer_lr`, `optimizer_lr_backbone` for a
+            pretrained backbone); the decoder keeps reading the frozen original. Costs a second encoder pass per
+            chunk at inference.
         denoiser_image_condition: How each camera enters the denoiser's condition vector (the paper is silent).
             `mean`: its feature map averaged over positions, one `hidden_dim` vector (what the VQ-VAE decoder's
             attention sees position by position, the denoiser sees only as an average). `flatten`: the whole

@@ -117,8 +117,6 @@ class DiscretePolicy(PreTrainedPolicy):
         backbone = {id(p) for p in self.observation_encoder.backbones.parameters()}
         stage1 = [p for m in self._stage1_modules() for p in m.parameters()]
         stage2 = list(self.latent_diffusion.parameters()) + list(self.denoiser_condition.parameters())
-        if self.denoiser_observation_encoder is not None:
-            stage2 += list(self.denoiser_observation_encoder.parameters())
         pretrained = self.config.pretrained_backbone_weights is not None
         backbone_lr = self.config.optimizer_lr_backbone if pretrained else self.config.optimizer_lr
         groups = [
@@ -126,6 +124,15 @@ class DiscretePolicy(PreTrainedPolicy):
             {"params": [p for p in stage1 if id(p) in backbone], "stage": 1, "lr": backbone_lr},
             {"params": stage2, "stage": 2, "lr": self.config.optimizer_lr_diffusion or self.config.optimizer_lr},
         ]
+        if self.denoiser_observation_encoder is not None:
+            # A copy of the trained stage-1 encoder is fine-tuned, so it keeps the stage-1 learning rates rather
+            # than the denoiser's (higher on the CPU presets), which would undo what stage 1 learned.
+            own_backbone = {id(p) for p in self.denoiser_observation_encoder.backbones.parameters()}
+            own = list(self.denoiser_observation_encoder.parameters())
+            groups += [
+                {"params": [p for p in own if id(p) not in own_backbone], "stage": 2, "lr": self.config.optimizer_lr},
+                {"params": [p for p in own if id(p) in own_backbone], "stage": 2, "lr": backbone_lr},
+            ]
         return [g for g in groups if g["params"]]
 
     # Encoders -------------------------------------------------------------------------------------------------
@@ -194,6 +201,11 @@ class DiscretePolicy(PreTrainedPolicy):
                     "Start it from a stage-1 checkpoint: --policy.path=<run>/checkpoints/last/pretrained_model "
                     "--policy.training_stage=diffusion."
                 )
+            if self.denoiser_observation_encoder is not None and int(self.optim_step) == int(self.vqvae_steps_done):
+                # First stage-2 step (also of a `training_stage=diffusion` run from a stage-1 checkpoint): the
+                # denoiser's encoder starts from what stage 1 learned instead of from scratch, which on a short
+                # budget leaves it too few steps to learn to see.
+                self.denoiser_observation_encoder.load_state_dict(self.observation_encoder.state_dict())
             with torch.no_grad():
                 quantized = self.vqvae.quantize_chunk(actions, state)
                 if self.denoiser_observation_encoder is None:

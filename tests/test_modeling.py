@@ -74,15 +74,39 @@ def test_stage_switch_freezes_the_vqvae(text_encoder_path):
     assert int(policy.optim_step) == 5 and int(policy.vqvae_steps_done) == 2
 
 
-def test_separate_denoiser_encoder_trains_in_stage_2(text_encoder_path):
-    cfg = make_tiny_config(text_encoder_path, ["observation.image"], vqvae_steps=1, separate_denoiser_encoder=True)
+def test_separate_denoiser_encoder_starts_as_the_stage_1_encoder_and_trains_in_stage_2(text_encoder_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], vqvae_steps=2, separate_denoiser_encoder=True,
+                           optimizer_lr=1e-3, optimizer_lr_diffusion=1e-2)
     policy = DiscretePolicy(cfg)
+    own = policy.denoiser_observation_encoder
+    own_groups = [g for g in policy.get_optim_params() if any(p is q for p in own.parameters() for q in g["params"])]
+    assert {(g["stage"], g["lr"]) for g in own_groups} == {(2, 1e-3)}
     batch = make_batch(cfg, text_encoder_path)
-    _train_steps(policy, batch, 1)
-    before = {k: v.clone() for k, v in policy.denoiser_observation_encoder.state_dict().items()}
-    _train_steps(policy, batch, 2)
-    after = policy.denoiser_observation_encoder.state_dict()
-    assert any(not torch.equal(v, after[k]) for k, v in before.items())
+
+    def snapshot(m: torch.nn.Module) -> dict:
+        return {k: v.clone() for k, v in m.state_dict().items()}
+
+    def same(a: dict, b: dict) -> bool:
+        return all(torch.equal(v, b[k]) for k, v in a.items())
+
+    opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-2)
+    sched = DiscreteTwoStageSchedulerConfig(0, cfg.training_stage, cfg.vqvae_steps).build(opt, 6)
+    untouched, read = snapshot(own), []  # read[i]: (original, copy) as step i's loss saw them
+    for _ in range(5):
+        policy.train()
+        loss, _ = policy.forward(batch)
+        read.append((snapshot(policy.observation_encoder), snapshot(own)))
+        loss.backward()
+        opt.step()
+        opt.zero_grad()
+        sched.step()
+        policy.update()
+    frozen = snapshot(policy.observation_encoder)
+    assert same(read[1][1], untouched)  # stage 1 trains the original only
+    assert not same(read[0][0], frozen)
+    assert same(read[2][1], frozen)  # the first stage-2 step reads a copy of the trained original
+    assert not same(read[3][1], read[2][1]) and not same(read[4][1], read[3][1])  # fine-tuned, never re-copied
+    assert same(frozen, snapshot(policy.observation_encoder)) and same(read[2][0], frozen)  # decoder's stays frozen
 
 
 def test_flattened_image_condition_trains_in_stage_2_only_and_survives_a_save_load(text_encoder_path, tmp_path):
