@@ -48,7 +48,12 @@ PEER_NOTES = {
     "discrete:x0_s1fourfifths_flat": "as `discrete:x0_s1twothirds_flat` with `--policy.vqvae_steps` four fifths of "
                                      "the steps",
     "discrete:x0_sep": "as `discrete:x0` + `--policy.separate_denoiser_encoder=true` (the denoiser's own observation "
-                       "encoder, backbone included, trains in stage 2)",
+                       "encoder, backbone included, trains in stage 2; at this row's commit it started from random "
+                       "weights, since f73e3df from a copy of the stage-1 encoder)",
+    "discrete:x0_s1twothirds_flat_sep": "as `discrete:x0_s1twothirds_flat` + "
+                                        "`--policy.separate_denoiser_encoder=true`: the denoiser reads its own copy of "
+                                        "the trained stage-1 observation encoder, fine-tuned in stage 2 (the decoder "
+                                        "keeps the frozen original)",
     "diffusion": "no language input",
     "act": "no language input",
     "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
@@ -67,7 +72,8 @@ HEADLINE = "discrete:x0_s1half"
 # A variant built on another variant is measured against that one (one change at a time), the rest against
 # `ABLATION_BASE`.
 VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
-                 "discrete:x0_s1fourfifths_flat": "discrete:x0_s1twothirds_flat"}
+                 "discrete:x0_s1fourfifths_flat": "discrete:x0_s1twothirds_flat",
+                 "discrete:x0_s1twothirds_flat_sep": "discrete:x0_s1twothirds_flat"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
