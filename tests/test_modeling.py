@@ -38,13 +38,16 @@ def test_action_queue_refills_every_n_action_steps_and_reset_clears_it(text_enco
     assert len(calls) == 3
 
 
-def _train_steps(policy, batch, n):
+def _train_steps(policy, batch, n, after_forward=None):
+    """`n` optimizer steps with a fresh optimizer and schedule; `after_forward()` runs between each loss and its step."""
     opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-2)
     sched = DiscreteTwoStageSchedulerConfig(0, policy.config.training_stage, policy.config.vqvae_steps).build(opt, n)
     logs = []
     for _ in range(n):
         policy.train()
         loss, log = policy.forward(batch)
+        if after_forward is not None:
+            after_forward()
         loss.backward()
         opt.step()
         opt.zero_grad()
@@ -89,18 +92,9 @@ def test_separate_denoiser_encoder_starts_as_the_stage_1_encoder_and_trains_in_s
     def same(a: dict, b: dict) -> bool:
         return all(torch.equal(v, b[k]) for k, v in a.items())
 
-    opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-2)
-    sched = DiscreteTwoStageSchedulerConfig(0, cfg.training_stage, cfg.vqvae_steps).build(opt, 6)
     untouched, read = snapshot(own), []  # read[i]: (original, copy) as step i's loss saw them
-    for _ in range(5):
-        policy.train()
-        loss, _ = policy.forward(batch)
-        read.append((snapshot(policy.observation_encoder), snapshot(own)))
-        loss.backward()
-        opt.step()
-        opt.zero_grad()
-        sched.step()
-        policy.update()
+    _train_steps(policy, batch, 5, after_forward=lambda: read.append((snapshot(policy.observation_encoder),
+                                                                      snapshot(own))))
     frozen = snapshot(policy.observation_encoder)
     assert same(read[1][1], untouched)  # stage 1 trains the original only
     assert not same(read[0][0], frozen)
