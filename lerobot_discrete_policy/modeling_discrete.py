@@ -112,26 +112,33 @@ class DiscretePolicy(PreTrainedPolicy):
                 int(self.optim_step), h["codes_in_use"], h["codebook_size"], h["perplexity"],
             )
 
+    @staticmethod
+    def _split_off_backbone(params: list[nn.Parameter], encoder: nn.Module) -> tuple[list, list]:
+        """`params` split into (not in `encoder.backbones`, in it), keeping order."""
+        backbone = {id(p) for p in encoder.backbones.parameters()}
+        return [p for p in params if id(p) not in backbone], [p for p in params if id(p) in backbone]
+
     def get_optim_params(self) -> list[dict]:
         """Param groups tagged with their training stage for the `discrete_two_stage` LR schedule."""
-        backbone = {id(p) for p in self.observation_encoder.backbones.parameters()}
         stage1 = [p for m in self._stage1_modules() for p in m.parameters()]
         stage2 = list(self.latent_diffusion.parameters()) + list(self.denoiser_condition.parameters())
         pretrained = self.config.pretrained_backbone_weights is not None
         backbone_lr = self.config.optimizer_lr_backbone if pretrained else self.config.optimizer_lr
+        stage1_rest, stage1_backbone = self._split_off_backbone(stage1, self.observation_encoder)
         groups = [
-            {"params": [p for p in stage1 if id(p) not in backbone], "stage": 1},
-            {"params": [p for p in stage1 if id(p) in backbone], "stage": 1, "lr": backbone_lr},
+            {"params": stage1_rest, "stage": 1},
+            {"params": stage1_backbone, "stage": 1, "lr": backbone_lr},
             {"params": stage2, "stage": 2, "lr": self.config.optimizer_lr_diffusion or self.config.optimizer_lr},
         ]
         if self.denoiser_observation_encoder is not None:
             # A copy of the trained stage-1 encoder is fine-tuned, so it keeps the stage-1 learning rates rather
             # than the denoiser's (higher on the CPU presets), which would undo what stage 1 learned.
-            own_backbone = {id(p) for p in self.denoiser_observation_encoder.backbones.parameters()}
-            own = list(self.denoiser_observation_encoder.parameters())
+            own_rest, own_backbone = self._split_off_backbone(
+                list(self.denoiser_observation_encoder.parameters()), self.denoiser_observation_encoder
+            )
             groups += [
-                {"params": [p for p in own if id(p) not in own_backbone], "stage": 2, "lr": self.config.optimizer_lr},
-                {"params": [p for p in own if id(p) in own_backbone], "stage": 2, "lr": backbone_lr},
+                {"params": own_rest, "stage": 2, "lr": self.config.optimizer_lr},
+                {"params": own_backbone, "stage": 2, "lr": backbone_lr},
             ]
         return [g for g in groups if g["params"]]
 
