@@ -84,6 +84,10 @@ def setups(models: Path) -> dict[str, tuple[str, dict]]:
         # action; what it costs in success is BENCHMARKS' "Inference settings" (`whole_chunk` rows).
         "discrete (paper size + DDIM-5 + int8_inference, whole chunk executed)": (
             "discrete", {**paper, "num_inference_steps": 5, "int8_inference": True, "n_action_steps": 32}),
+        # The denoiser's own observation encoder (`separate_denoiser_encoder`, Tier V's best success row): one more
+        # encoder pass per predicted chunk.
+        "discrete (paper size + DDIM-5 + int8_inference + separate_denoiser_encoder)": (
+            "discrete", {**paper, "num_inference_steps": 5, "int8_inference": True, "separate_denoiser_encoder": True}),
         # The same model with its frozen norms run as trained (not folded into the convolutions): the before of
         # the fold, for an A/B in one process (`_unfolded` is not a config field: `build` applies it).
         "discrete (paper size + DDIM-5 + int8_inference, norms not folded)": (
