@@ -58,6 +58,8 @@ PEER_NOTES = {
                                    "steps: the copied encoder keeps training in stage 2, so stage 1 gets less",
     "discrete:x0_s1fourfifths_flat_sep": "as `discrete:x0_s1twothirds_flat_sep` with `--policy.vqvae_steps` four "
                                          "fifths of the steps",
+    "discrete:x0_s1half_sep": "as `discrete:x0_s1half` + `--policy.separate_denoiser_encoder=true`: the denoiser "
+                              "reads its own copy of the trained stage-1 observation encoder, fine-tuned in stage 2",
     "diffusion": "no language input",
     "act": "no language input",
     "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
@@ -79,7 +81,8 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1fourfifths_flat": "discrete:x0_s1twothirds_flat",
                  "discrete:x0_s1twothirds_flat_sep": "discrete:x0_s1twothirds_flat",
                  "discrete:x0_s1half_flat_sep": "discrete:x0_s1twothirds_flat_sep",
-                 "discrete:x0_s1fourfifths_flat_sep": "discrete:x0_s1twothirds_flat_sep"}
+                 "discrete:x0_s1fourfifths_flat_sep": "discrete:x0_s1twothirds_flat_sep",
+                 "discrete:x0_s1half_sep": "discrete:x0_s1half"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
