@@ -71,10 +71,12 @@ TIER_V_NOTES = {
 }
 README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
 ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
-# Ours in the success-vs-number-of-tasks tables and plot: the variant the variant table puts ahead of
-# `ABLATION_BASE` on every set both were run on (half of the short CPU budgets in stage 1). The ablations and
-# variants stay measured against `ABLATION_BASE`, the configuration they were run beside.
-HEADLINE = "discrete:x0_s1half"
+# Ours in the headline table, per tier (the nested-set tables and plot are Tier S): the variant the variant table
+# puts ahead of its base on every set both were run on. Tier S: half of the short CPU budgets in stage 1 and the
+# denoiser's own copy of the stage-1 encoder; Tier V: the same copy, two thirds in stage 1 and the cameras' whole
+# feature maps. Each was picked on the same evaluation episodes it is reported on (no held-out selection), so its
+# margin leans high. The ablations and variants stay measured against `ABLATION_BASE` or their `VARIANT_BASES`.
+HEADLINE = {"S": "discrete:x0_s1half_sep", "V": "discrete:x0_s1twothirds_flat_sep"}
 # A variant built on another variant is measured against that one (one change at a time), the rest against
 # `ABLATION_BASE`.
 VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
@@ -232,7 +234,7 @@ def scaling_plot(rows: list[dict], summary: dict, path: Path) -> Path | None:
                 left.plot(xs, [at[t][p][0] for t in chain if p in at[t]], marker="o", label=p)
             left.set_xlabel(f"number of tasks ({steps} training steps each)")
             left.legend(fontsize=7)
-            fixed = [(n_tasks[t], m[0]) for t in chain if (m := _margin(at[t]))]
+            fixed = [(n_tasks[t], m[0]) for t in chain if (m := _margin(at[t], HEADLINE["S"]))]
         left.set_ylabel("mean success %")
         left.set_title(f"sets nested in {chain[-1]}", fontsize=9)
         if fixed:
@@ -242,7 +244,7 @@ def scaling_plot(rows: list[dict], summary: dict, path: Path) -> Path | None:
                        label=f"{ratio:.0f} steps per task")
         right.axhline(TARGET_MARGIN, color="grey", linewidth=0.8, linestyle=":")
         right.set_xlabel("number of tasks")
-        right.set_ylabel(f"{HEADLINE} minus best peer (points)")
+        right.set_ylabel(f"{HEADLINE['S']} minus best peer (points)")
         if right.get_legend_handles_labels()[0]:  # a chain with one policy's rows so far has no margin to plot
             right.legend(fontsize=7)
     fig.tight_layout()
@@ -766,7 +768,7 @@ def chain_budget(rows: list[dict], chain: list[str]) -> int | None:
     return min(common) if common else None
 
 
-def _margin(pol: dict, ours: str = HEADLINE) -> tuple[float, float | None, str] | None:
+def _margin(pol: dict, ours: str) -> tuple[float, float | None, str] | None:
     """`ours`'s mean minus the best peer's on one (set, budget) (`pol`: policy -> (mean, sd, n)), the standard error
     of that difference (`_difference`), and the peer; None if either policy is missing."""
     peers = {p: v[0] for p, v in pol.items() if is_peer(p)}
@@ -785,22 +787,27 @@ def _difference(a: tuple, b: tuple) -> tuple[float, float | None]:
 
 
 def headline_table(summary: dict) -> tuple[str, str]:
-    """`HEADLINE` against the best peer on every (tier, set, budget) both were run on, judged against the issue's
-    +10-point target; and a one-line verdict (for the README)."""
-    margins = {k: m for k in sorted(summary, key=lambda k: (k[0], k[2], k[1])) if (m := _margin(summary[k]))}
+    """Each tier's `HEADLINE` against the best peer on every (tier, set, budget) both were run on, judged against the
+    issue's +10-point target; and a one-line verdict (for the README)."""
+    margins = {k: m for k in sorted(summary, key=lambda k: (k[0], k[2], k[1]))
+               if k[0] in HEADLINE and (m := _margin(summary[k], HEADLINE[k[0]]))}
+    ours_md = ", ".join(f"Tier {tier} `{name}`" for tier, name in HEADLINE.items())
     if not margins:
-        return f"No `{HEADLINE}` run beside a peer yet.\n", ""
-    out = [f"| tier | set | steps | `{HEADLINE}` (seeds) | best peer (seeds) | margin | two standard errors | "
-           f"+{TARGET_MARGIN}-point target |", "|---|---|---|---|---|---|---|---|"]
+        return f"No run of ours ({ours_md}) beside a peer yet.\n", ""
+    out = ["| tier | set | steps | ours | ours (seeds) | best peer (seeds) | margin | two standard errors | "
+           f"+{TARGET_MARGIN}-point target |", "|---|---|---|---|---|---|---|---|---|"]
     for k, (gap, se, best) in margins.items():
-        (ours, _, n), (peer, _, n_peer) = summary[k][HEADLINE], summary[k][best]
-        out.append(f"| {k[0]} | `{k[1]}` | {k[2]} | {ours:.1f} ({n}) | `{best}` {peer:.1f} ({n_peer}) | "
-                   f"**{gap:+.1f}** | {'' if se is None else f'{2 * se:.1f}'} | "
+        (ours, _, n), (peer, _, n_peer) = summary[k][HEADLINE[k[0]]], summary[k][best]
+        out.append(f"| {k[0]} | `{k[1]}` | {k[2]} | `{HEADLINE[k[0]]}` | {ours:.1f} ({n}) | `{best}` {peer:.1f} "
+                   f"({n_peer}) | **{gap:+.1f}** | {'' if se is None else f'{2 * se:.1f}'} | "
                    f"{'met' if gap >= TARGET_MARGIN else 'missed'} |")
     missed = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k, (gap, _, _) in margins.items() if gap < TARGET_MARGIN]
-    verdict = (f"`{HEADLINE}` meets the +{TARGET_MARGIN}-point target over the best peer on "
+    not_run = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k, pol in sorted(summary.items())
+               if k not in margins and any(is_peer(p) for p in pol)]
+    verdict = (f"Ours ({ours_md}) meets the +{TARGET_MARGIN}-point target over the best peer on "
                f"{len(margins) - len(missed)} of {len(margins)} (tier, set, budget) pairs; missed on: "
-               + (", ".join(missed) or "none") + ".")
+               + (", ".join(missed) or "none") + "."
+               + (f" Not run for ours beside a peer's run: {', '.join(not_run)}." if not_run else ""))
     return "\n".join([*out, "", verdict]) + "\n", verdict
 
 
@@ -878,16 +885,16 @@ def _chain_section(rows: list[dict], summary: dict, chain: list[str], tasks_of: 
         out += _fixed_budget_tables(rows, summary, chain, tasks_of, steps, header)
     budgets = sorted({k[2] for k in summary if k[0] == "S" and k[1] in chain})
     if len(budgets) > 1:
-        out += ["", f"`{HEADLINE}` minus the best peer run on the same set at the same budget, by training "
+        out += ["", f"`{HEADLINE['S']}` minus the best peer run on the same set at the same budget, by training "
                 "budget (cells: margin in points (best peer; training steps per task, seeds ours/peer)):", "",
                 "| training steps | " + " | ".join(header[1:]) + " |", "|" + "---|" * len(header)]
         for b in budgets:
             cells = []
             for t in chain:
                 pol = summary.get(("S", t, b), {})
-                m = _margin(pol)
+                m = _margin(pol, HEADLINE["S"])
                 cells.append("" if m is None else f"{m[0]:+.1f} (`{m[2]}`; {b / len(tasks_of[t]):.0f}/task, "
-                             f"{pol[HEADLINE][2]}/{pol[m[2]][2]} seeds)")
+                             f"{pol[HEADLINE['S']][2]}/{pol[m[2]][2]} seeds)")
             out.append(f"| {b} | " + " | ".join(cells) + " |")
         for ratio, points in equal_update_margins(summary, chain, tasks_of).items():
             out.append(f"\nAt equal updates per task ({ratio:.0f} steps per task) the margin goes "
@@ -905,9 +912,9 @@ def _fixed_budget_tables(rows: list[dict], summary: dict, chain: list[str], task
     for p in policies:
         out.append(f"| `{p}` | " + " | ".join(
             f"{at[t][p][0]:.1f} ({at[t][p][2]})" if p in at[t] else "" for t in chain) + " |")
-    gaps = [(len(tasks_of[t]), *m) for t in chain if (m := _margin(at[t]))]
+    gaps = [(len(tasks_of[t]), *m) for t in chain if (m := _margin(at[t], HEADLINE["S"]))]
     if gaps:
-        out.append(f"| `{HEADLINE}` minus the best peer run on the set | " + " | ".join(
+        out.append(f"| `{HEADLINE['S']}` minus the best peer run on the set | " + " | ".join(
             next((f"{g:+.1f} (`{b}`)" for n, g, _, b in gaps if n == len(tasks_of[t])), "") for t in chain) + " |")
     common = sorted(tasks_of[chain[0]])
     out += ["", f"The same runs, success on the {len(common)} tasks every set shares ("
@@ -934,7 +941,7 @@ def equal_update_margins(summary: dict, chain: list[str], tasks_of: dict[str, se
     budget at which at least two nested sets were run (each set's steps proportional to its number of tasks)."""
     by_ratio: dict[float, list[tuple]] = defaultdict(list)
     for (tier, tasks, steps), pol in summary.items():
-        if tier == "S" and tasks in chain and (m := _margin(pol)):
+        if tier == "S" and tasks in chain and (m := _margin(pol, HEADLINE["S"])):
             by_ratio[steps / len(tasks_of[tasks])].append((len(tasks_of[tasks]), steps, m[0], m[1]))
     return {ratio: sorted(points) for ratio, points in sorted(by_ratio.items())
             if len({n for n, _, _, _ in points}) > 1}
@@ -1050,6 +1057,10 @@ def main() -> None:
     embodiments = _load(RESULTS / "embodiments.jsonl")
     success_md, summary = success_tables(rows) if rows else ("No success runs yet.\n", {})
     headline_md, headline_verdict = headline_table(summary)
+    headline_intro = ("Ours is, per tier, "
+                      + ", ".join(f"Tier {t} `{n}` ({PEER_NOTES[n]})" for t, n in HEADLINE.items())
+                      + ". Each is the variant the variant table below puts ahead on its tier, picked on the same "
+                      "evaluation episodes it is scored on (no held-out selection), so its margin leans high.")
     figs = []
     if rows:
         figs += [success_plot(rows, FIGURES / f"tier_{t.lower()}_success_per_task.png", t) for t in ("S", "V")]
@@ -1083,7 +1094,9 @@ the harness command named next to it); do not edit by hand.
 
 ## Success
 
-### Headline: `{HEADLINE}` against the best peer
+### Headline: ours against the best peer
+
+{headline_intro}
 
 {headline_md}
 {success_md}

@@ -24,6 +24,8 @@ from benchmark_report import (  # noqa: E402
     variant_table,
 )
 
+OURS = HEADLINE["S"]  # ours in the Tier S tables
+
 
 def _row(policy, seed, a, b):
     return {"tier": "S", "tasks": "reach-v3,push-v3", "policy": policy, "seed": seed, "steps": 10, "batch_size": 4,
@@ -167,18 +169,18 @@ def test_ablation_table_reads_the_changed_factor_from_each_command():
 
 
 def test_scaling_table_follows_the_margin_over_nested_task_sets():
-    rows = [_mt_row(HEADLINE, 1, 60, 40, ""), _mt_row("diffusion", 1, 50, 50, ""),
-            {**_mt_row(HEADLINE, 1, 60, 40, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": 70},
+    rows = [_mt_row(OURS, 1, 60, 40, ""), _mt_row("diffusion", 1, 50, 50, ""),
+            {**_mt_row(OURS, 1, 60, 40, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": 70},
              "mean_success": 70.0},
             {**_mt_row("diffusion", 1, 60, 40, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": 65},
              "mean_success": 65.0}]
     md = scaling_table(rows, success_tables(rows)[1])
     assert "| policy | 1 tasks | 2 tasks |" in md
-    assert "| `discrete:x0_s1half` | 70.0 (1) | 50.0 (1) |" in md
+    assert f"| `{OURS}` | 70.0 (1) | 50.0 (1) |" in md
     assert "| +5.0 (`diffusion`) | +0.0 (`diffusion`) |" in md
     assert "+5.0 -> +0.0 points (-5.0 points; a 1-seed row, so the seeds' spread cannot tell a trend from noise)" in md
     common = md[md.index("tasks every set shares"):]
-    assert "| `discrete:x0_s1half` | 70.0 | 60.0 |" in common and "| `diffusion` | 65.0 | 50.0 |" in common
+    assert f"| `{OURS}` | 70.0 | 60.0 |" in common and "| `diffusion` | 65.0 | 50.0 |" in common
 
 
 def test_runs_of_different_lengths_are_separate_tables_and_equal_updates_per_task_are_compared():
@@ -186,22 +188,22 @@ def test_runs_of_different_lengths_are_separate_tables_and_equal_updates_per_tas
         **_mt_row(policy, seed, 0, 0, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": mean},
         "mean_success": mean, "steps": steps}
     two = lambda policy, a, b, steps, seed=1: {**_mt_row(policy, seed, a, b, ""), "steps": steps}  # noqa: E731
-    rows = [one(HEADLINE, 70, 10), one("diffusion", 60, 10),  # 10 steps per task
-            two(HEADLINE, 40, 20, 10), two("diffusion", 40, 30, 10),  # 5 per task
-            two(HEADLINE, 90, 70, 20), two(HEADLINE, 70, 50, 20, seed=2), two("diffusion", 60, 40, 20)]
+    rows = [one(OURS, 70, 10), one("diffusion", 60, 10),  # 10 steps per task
+            two(OURS, 40, 20, 10), two("diffusion", 40, 30, 10),  # 5 per task
+            two(OURS, 90, 70, 20), two(OURS, 70, 50, 20, seed=2), two("diffusion", 60, 40, 20)]
     md, summary = success_tables(rows)
     # the 20-step runs are their own table, never averaged with the 10-step ones
-    assert summary[("S", "reach-v3,push-v3", 10)][HEADLINE] == (30.0, None, 1)
-    assert summary[("S", "reach-v3,push-v3", 20)][HEADLINE][0] == 70.0
+    assert summary[("S", "reach-v3,push-v3", 10)][OURS] == (30.0, None, 1)
+    assert summary[("S", "reach-v3,push-v3", 20)][OURS][0] == 70.0
     assert md.index("(2 tasks, 10 steps)") < md.index("(2 tasks, 20 steps)")
     scaling = scaling_table(rows, summary)
     # the curve compares sets at the budget all of them share
     assert scaling.startswith("10 training steps for every set:")
-    assert "| `discrete:x0_s1half` | 70.0 (1) | 30.0 (1) |" in scaling and "+10.0 -> -5.0 points (-15.0 points; a 1-seed" in scaling
+    assert f"| `{OURS}` | 70.0 (1) | 30.0 (1) |" in scaling and "+10.0 -> -5.0 points (-15.0 points; a 1-seed" in scaling
     assert "| 20 |  | +20.0 (`diffusion`; 10/task, 2/1 seeds) |" in scaling
     assert ("At equal updates per task (10 steps per task) the margin goes +10.0 (1 tasks, 10 steps) -> "
             "+20.0 (2 tasks, 20 steps) (+10.0 points; a 1-seed") in scaling
-    assert any("discrete:x0_s1half on Tier S reach-v3,push-v3 at 20 steps" in g for g in missing(rows, []))
+    assert any(f"{OURS} on Tier S reach-v3,push-v3 at 20 steps" in g for g in missing(rows, []))
 
 
 def test_each_set_that_tops_a_nesting_is_its_own_chain_even_without_a_shared_budget():
@@ -209,10 +211,10 @@ def test_each_set_that_tops_a_nesting_is_its_own_chain_even_without_a_shared_bud
     def run(policy, tasks, mean, steps):
         return {**_mt_row(policy, 1, 0, 0, ""), "tasks": ",".join(tasks), "steps": steps, "mean_success": mean,
                 "per_task_success": {t: mean for t in tasks}}
-    rows = [run(HEADLINE, ("reach-v3",), 70, 10), run("diffusion", ("reach-v3",), 65, 10),
-            _mt_row(HEADLINE, 1, 60, 40, ""), _mt_row("diffusion", 1, 50, 50, ""),
-            run(HEADLINE, hard[:2], 50, 10), run("diffusion", hard[:2], 20, 10),  # 5 steps per task
-            run(HEADLINE, hard, 40, 20), run("diffusion", hard, 20, 20)]  # 5 steps per task
+    rows = [run(OURS, ("reach-v3",), 70, 10), run("diffusion", ("reach-v3",), 65, 10),
+            _mt_row(OURS, 1, 60, 40, ""), _mt_row("diffusion", 1, 50, 50, ""),
+            run(OURS, hard[:2], 50, 10), run("diffusion", hard[:2], 20, 10),  # 5 steps per task
+            run(OURS, hard, 40, 20), run("diffusion", hard, 20, 20)]  # 5 steps per task
     md = scaling_table(rows, success_tables(rows)[1])
     # the bigger chain first
     hard_md, mt_md = md.split("### Sets nested in `reach-v3,push-v3`")
@@ -229,12 +231,12 @@ def test_the_margin_widens_only_beyond_two_standard_errors_of_the_seeds_spread()
                 "mean_success": mean}
     def two(policy, seed, mean):
         return {**_mt_row(policy, seed, mean, mean, "")}
-    small = [one(HEADLINE, 1, 70), one(HEADLINE, 2, 72), one("diffusion", 1, 60), one("diffusion", 2, 62)]
-    tight = [two(HEADLINE, 1, 80), two(HEADLINE, 2, 84), two("diffusion", 1, 50), two("diffusion", 2, 54)]
+    small = [one(OURS, 1, 70), one(OURS, 2, 72), one("diffusion", 1, 60), one("diffusion", 2, 62)]
+    tight = [two(OURS, 1, 80), two(OURS, 2, 84), two("diffusion", 1, 50), two("diffusion", 2, 54)]
     md = scaling_table(small + tight, success_tables(small + tight)[1])
     # gap +10 (se 1.41) -> +30 (se 2.83): the change of +20 exceeds 2 * hypot(1.41, 2.83) = 6.3
     assert "+10.0 -> +30.0 points (+20.0 points, two standard errors 6.3: widens with the number of tasks)" in md
-    noisy = [two(HEADLINE, 1, 60), two(HEADLINE, 2, 104), two("diffusion", 1, 50), two("diffusion", 2, 54)]
+    noisy = [two(OURS, 1, 60), two(OURS, 2, 104), two("diffusion", 1, 50), two("diffusion", 2, 54)]
     md = scaling_table(small + noisy, success_tables(small + noisy)[1])
     assert "+10.0 -> +30.0 points (+20.0 points, two standard errors 44.3: no change beyond the seeds' spread" in md
     assert margin_trend((30.0, 2.0), (10.0, 2.0)).endswith("narrows with the number of tasks")
@@ -263,10 +265,10 @@ def test_a_variant_built_on_another_is_compared_with_that_one():
 
 
 def test_scaling_table_ignores_a_larger_set_that_nests_nothing():
-    nested = [_mt_row(HEADLINE, 1, 60, 40, ""),
-              {**_mt_row(HEADLINE, 1, 60, 40, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": 70},
+    nested = [_mt_row(OURS, 1, 60, 40, ""),
+              {**_mt_row(OURS, 1, 60, 40, ""), "tasks": "reach-v3", "per_task_success": {"reach-v3": 70},
                "mean_success": 70.0}]
-    group = {**_mt_row(HEADLINE, 1, 60, 40, ""), "tasks": "medium", "mean_success": 30.0,
+    group = {**_mt_row(OURS, 1, 60, 40, ""), "tasks": "medium", "mean_success": 30.0,
              "per_task_success": {t: 30.0 for t in ("basketball-v3", "bin-picking-v3", "box-close-v3")}}
     md = scaling_table(nested + [group], success_tables(nested + [group])[1])
     assert "| policy | 1 tasks | 2 tasks |" in md and "3 tasks" not in md
@@ -403,19 +405,25 @@ def test_error_table_puts_each_tasks_errors_beside_the_success_of_the_same_runs(
     assert "Not measured yet" in error_table([], success)
 
 
-def test_headline_table_holds_the_headline_against_the_best_peer_on_each_set_and_budget():
+def test_headline_table_holds_each_tiers_headline_against_the_best_peer_on_each_set_and_budget():
     from benchmark_report import headline_table
 
-    rows = [_mt_row(HEADLINE, 1, 80, 60, ""), _mt_row(HEADLINE, 2, 84, 64, ""), _mt_row("act", 1, 50, 50, ""),
+    ours_v = HEADLINE["V"]
+    rows = [_mt_row(OURS, 1, 80, 60, ""), _mt_row(OURS, 2, 84, 64, ""), _mt_row("act", 1, 50, 50, ""),
             _mt_row("diffusion", 1, 60, 60, ""), _mt_row("discrete:x0", 1, 99, 99, ""),
-            {**_mt_row(HEADLINE, 1, 60, 60, ""), "steps": 20}, {**_mt_row("act", 1, 55, 55, ""), "steps": 20},
-            {**_mt_row("diffusion", 1, 10, 10, ""), "steps": 30}]  # no headline row at 30 steps: left out
+            {**_mt_row(OURS, 1, 60, 60, ""), "steps": 20}, {**_mt_row("act", 1, 55, 55, ""), "steps": 20},
+            {**_mt_row("diffusion", 1, 10, 10, ""), "steps": 30},  # no headline row at 30 steps: left out
+            {**_mt_row(ours_v, 1, 40, 40, ""), "tier": "V"}, {**_mt_row("act", 1, 35, 35, ""), "tier": "V"},
+            {**_mt_row(OURS, 1, 90, 90, ""), "tier": "V"}]  # Tier S's headline is not Tier V's
     md, verdict = headline_table(success_tables(rows)[1])
-    assert "| S | `reach-v3,push-v3` | 10 | 72.0 (2) | `diffusion` 60.0 (1) | **+12.0** |  | met |" in md
-    assert "| S | `reach-v3,push-v3` | 20 | 60.0 (1) | `act` 55.0 (1) | **+5.0** |  | missed |" in md
-    assert "| 30 |" not in md and "discrete:x0 " not in md  # another of ours is not a peer
-    assert verdict == (f"`{HEADLINE}` meets the +10-point target over the best peer on 1 of 2 (tier, set, budget) "
-                       "pairs; missed on: Tier S `reach-v3,push-v3` at 20 steps.")
+    assert f"| S | `reach-v3,push-v3` | 10 | `{OURS}` | 72.0 (2) | `diffusion` 60.0 (1) | **+12.0** |  | met |" in md
+    assert f"| S | `reach-v3,push-v3` | 20 | `{OURS}` | 60.0 (1) | `act` 55.0 (1) | **+5.0** |  | missed |" in md
+    assert f"| V | `reach-v3,push-v3` | 10 | `{ours_v}` | 40.0 (1) | `act` 35.0 (1) | **+5.0** |  | missed |" in md
+    assert "| 30 |" not in md and "discrete:x0 " not in md and "90.0" not in md  # another of ours is not a peer
+    assert verdict == (f"Ours (Tier S `{OURS}`, Tier V `{ours_v}`) meets the +10-point target over the best peer on "
+                       "1 of 3 (tier, set, budget) pairs; missed on: Tier S `reach-v3,push-v3` at 20 steps, "
+                       "Tier V `reach-v3,push-v3` at 10 steps. Not run for ours beside a peer's run: Tier S "
+                       "`reach-v3,push-v3` at 30 steps.")
 
 
 def test_ab_table_gives_each_setup_against_the_first_of_its_run():
