@@ -71,11 +71,11 @@ TIER_V_NOTES = {
 }
 README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
 ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
-# Ours in the headline table, per tier (the nested-set tables and plot are Tier S): the variant the variant table
-# puts ahead of its base on every set both were run on. Tier S: half of the short CPU budgets in stage 1 and the
-# denoiser's own copy of the stage-1 encoder; Tier V: the same copy, two thirds in stage 1 and the cameras' whole
-# feature maps. Each was picked on the same evaluation episodes it is reported on (no held-out selection), so its
-# margin leans high. The ablations and variants stay measured against `ABLATION_BASE` or their `VARIANT_BASES`.
+# Ours in the headline table, per tier (the nested-set tables and plot are Tier S): the variant with the best record
+# on that tier in the variant table (not ahead of its base on every set). Tier S: half of the short CPU budgets in
+# stage 1 and the denoiser's own copy of the stage-1 encoder; Tier V: the same copy, two thirds in stage 1 and the
+# cameras' whole feature maps. Each was picked on the same evaluation episodes it is reported on (no held-out
+# selection), so its margin leans high. The ablations and variants stay measured against `ABLATION_BASE` or their `VARIANT_BASES`.
 HEADLINE = {"S": "discrete:x0_s1half_sep", "V": "discrete:x0_s1twothirds_flat_sep"}
 # A variant built on another variant is measured against that one (one change at a time), the rest against
 # `ABLATION_BASE`.
@@ -1059,8 +1059,9 @@ def main() -> None:
     headline_md, headline_verdict = headline_table(summary)
     headline_intro = ("Ours is, per tier, "
                       + ", ".join(f"Tier {t} `{n}` ({PEER_NOTES[n]})" for t, n in HEADLINE.items())
-                      + ". Each is the variant the variant table below puts ahead on its tier, picked on the same "
-                      "evaluation episodes it is scored on (no held-out selection), so its margin leans high.")
+                      + ". Each is the variant with the best record on its tier in the variant table below (not ahead of "
+                      "its base on every set), picked on the same evaluation episodes it is scored on (no held-out "
+                      "selection), so its margin leans high.")
     figs = []
     if rows:
         figs += [success_plot(rows, FIGURES / f"tier_{t.lower()}_success_per_task.png", t) for t in ("S", "V")]
