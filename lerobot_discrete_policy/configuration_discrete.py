@@ -80,7 +80,8 @@ class DiscreteConfig(PreTrainedConfig):
             (no image backbone to train in stage 2, features are those the decoder reads). True: the denoiser gets
             its own observation encoder, a copy of the stage-1 one taken at the first stage-2 step and fine-tuned
             with the denoiser at the stage-1 learning rates (`optimizer_lr`, `optimizer_lr_backbone` for a
-            pretrained backbone); the decoder keeps reading the frozen original. Costs a second encoder pass per
+            pretrained backbone) unless `optimizer_lr_denoiser_encoder` is set; the decoder keeps reading the
+            frozen original. Costs a second encoder pass per
             chunk at inference.
         denoiser_image_condition: How each camera enters the denoiser's condition vector (the paper is silent).
             `mean`: its feature map averaged over positions, one `hidden_dim` vector (what the VQ-VAE decoder's
@@ -115,6 +116,8 @@ class DiscreteConfig(PreTrainedConfig):
         optimizer_lr_backbone: Learning rate of pretrained vision backbone(s) (lower, as ACT does, to keep the
             pretrained features). A randomly initialised backbone (`pretrained_backbone_weights=None`) has nothing
             to keep and trains at `optimizer_lr`.
+        optimizer_lr_denoiser_encoder: Peak learning rate of the denoiser's own observation encoder (backbone
+            included) in stage 2 when `separate_denoiser_encoder=True`, or None for the stage-1 learning rates.
         optimizer_weight_decay: AdamW weight decay.
         optimizer_grad_clip_norm: Gradient clipping norm.
         scheduler_warmup_steps: Linear warm-up at the start of each stage; stage 1 then stays constant, stage 2
@@ -185,6 +188,7 @@ class DiscreteConfig(PreTrainedConfig):
     optimizer_lr: float = 1e-4
     optimizer_lr_diffusion: float | None = None
     optimizer_lr_backbone: float = 1e-5
+    optimizer_lr_denoiser_encoder: float | None = None
     optimizer_weight_decay: float = 1e-4
     optimizer_grad_clip_norm: float = 10.0
     scheduler_warmup_steps: int = 500
@@ -210,6 +214,11 @@ class DiscreteConfig(PreTrainedConfig):
             raise ValueError(
                 f"denoiser_image_condition={self.denoiser_image_condition!r} must be one of "
                 f"{DENOISER_IMAGE_CONDITIONS}."
+            )
+        if self.optimizer_lr_denoiser_encoder is not None and not self.separate_denoiser_encoder:
+            raise ValueError(
+                f"optimizer_lr_denoiser_encoder={self.optimizer_lr_denoiser_encoder} sets the learning rate of the "
+                "denoiser's own observation encoder, which exists only with separate_denoiser_encoder=True."
             )
         if self.n_obs_steps != 1:
             raise ValueError(f"n_obs_steps={self.n_obs_steps}: Discrete Policy conditions on the current step; use 1.")

@@ -131,14 +131,15 @@ class DiscretePolicy(PreTrainedPolicy):
             {"params": stage2, "stage": 2, "lr": self.config.optimizer_lr_diffusion or self.config.optimizer_lr},
         ]
         if self.denoiser_observation_encoder is not None:
-            # A copy of the trained stage-1 encoder is fine-tuned, so it keeps the stage-1 learning rates rather
-            # than the denoiser's (higher on the CPU presets), which would undo what stage 1 learned.
+            # A copy of the trained stage-1 encoder is fine-tuned: by default at the stage-1 learning rates rather
+            # than the denoiser's (higher on the CPU presets), so that it starts from what stage 1 learned.
+            own_lr = self.config.optimizer_lr_denoiser_encoder
             own_rest, own_backbone = self._split_off_backbone(
                 list(self.denoiser_observation_encoder.parameters()), self.denoiser_observation_encoder
             )
             groups += [
-                {"params": own_rest, "stage": 2, "lr": self.config.optimizer_lr},
-                {"params": own_backbone, "stage": 2, "lr": backbone_lr},
+                {"params": own_rest, "stage": 2, "lr": own_lr or self.config.optimizer_lr},
+                {"params": own_backbone, "stage": 2, "lr": own_lr or backbone_lr},
             ]
         return [g for g in groups if g["params"]]
 

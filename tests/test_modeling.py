@@ -103,6 +103,16 @@ def test_separate_denoiser_encoder_starts_as_the_stage_1_encoder_and_trains_in_s
     assert same(frozen, snapshot(policy.observation_encoder)) and same(read[2][0], frozen)  # decoder's stays frozen
 
 
+def test_denoiser_encoder_learning_rate_can_be_set_apart_from_stage_1s(text_encoder_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], separate_denoiser_encoder=True,
+                           optimizer_lr=1e-3, optimizer_lr_diffusion=1e-2, optimizer_lr_denoiser_encoder=5e-3)
+    policy = DiscretePolicy(cfg)
+    own = {id(p) for p in policy.denoiser_observation_encoder.parameters()}
+    lrs = {(g["stage"], g.get("lr", cfg.optimizer_lr), all(id(p) in own for p in g["params"]))
+           for g in policy.get_optim_params()}
+    assert lrs == {(1, 1e-3, False), (2, 1e-2, False), (2, 5e-3, True)}
+
+
 def test_flattened_image_condition_trains_in_stage_2_only_and_survives_a_save_load(text_encoder_path, tmp_path):
     cams = ["observation.images.a", "observation.images.b"]
     cfg = make_tiny_config(text_encoder_path, cams, vqvae_steps=1, denoiser_image_condition="flatten",
