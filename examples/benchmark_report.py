@@ -60,6 +60,12 @@ PEER_NOTES = {
                                          "fifths of the steps",
     "discrete:x0_s1half_sep": "as `discrete:x0_s1half` + `--policy.separate_denoiser_encoder=true`: the denoiser "
                               "reads its own copy of the trained stage-1 observation encoder, fine-tuned in stage 2",
+    "discrete:x0_s1twothirds_flat_sep_enclr": "as `discrete:x0_s1twothirds_flat_sep` + "
+                                              "`--policy.optimizer_lr_denoiser_encoder=1e-3`: the copied encoder "
+                                              "is fine-tuned at the denoiser's learning rate, not stage 1's 3e-4",
+    "discrete:x0_s1twothirds_flat_sep_enclr1e4": "as `discrete:x0_s1twothirds_flat_sep` + "
+                                                 "`--policy.optimizer_lr_denoiser_encoder=1e-4`: the copied encoder "
+                                                 "is fine-tuned at a third of stage 1's 3e-4",
     "diffusion": "no language input",
     "act": "no language input",
     "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
@@ -84,7 +90,9 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep": "discrete:x0_s1twothirds_flat",
                  "discrete:x0_s1half_flat_sep": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1fourfifths_flat_sep": "discrete:x0_s1twothirds_flat_sep",
-                 "discrete:x0_s1half_sep": "discrete:x0_s1half"}
+                 "discrete:x0_s1half_sep": "discrete:x0_s1half",
+                 "discrete:x0_s1twothirds_flat_sep_enclr": "discrete:x0_s1twothirds_flat_sep",
+                 "discrete:x0_s1twothirds_flat_sep_enclr1e4": "discrete:x0_s1twothirds_flat_sep"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
