@@ -132,7 +132,7 @@ class DiscretePolicy(PreTrainedPolicy):
         ]
         if self.denoiser_observation_encoder is not None:
             # A copy of the trained stage-1 encoder is fine-tuned: by default at the stage-1 learning rates rather
-            # than the denoiser's (higher on the CPU presets), so that it starts from what stage 1 learned.
+            # than the denoiser's (higher on the CPU presets), which on Tier V cost 7 points (BENCHMARKS.md).
             own_lr = self.config.optimizer_lr_denoiser_encoder
             own_rest, own_backbone = self._split_off_backbone(
                 list(self.denoiser_observation_encoder.parameters()), self.denoiser_observation_encoder
