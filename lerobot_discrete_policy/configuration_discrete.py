@@ -81,8 +81,7 @@ class DiscreteConfig(PreTrainedConfig):
             its own observation encoder, a copy of the stage-1 one taken at the first stage-2 step and fine-tuned
             with the denoiser at the stage-1 learning rates (`optimizer_lr`, `optimizer_lr_backbone` for a
             pretrained backbone) unless `optimizer_lr_denoiser_encoder` is set; the decoder keeps reading the
-            frozen original. Costs a second encoder pass per
-            chunk at inference.
+            frozen original. Costs a second encoder pass per chunk at inference.
         denoiser_image_condition: How each camera enters the denoiser's condition vector (the paper is silent).
             `mean`: its feature map averaged over positions, one `hidden_dim` vector (what the VQ-VAE decoder's
             attention sees position by position, the denoiser sees only as an average). `flatten`: the whole
