@@ -78,10 +78,12 @@ TIER_V_NOTES = {
 README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
 ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 # Ours in the headline table, per tier (the nested-set tables and plot are Tier S): the variant with the best record
-# on that tier in the variant table (not ahead of its base on every set). Tier S: half of the short CPU budgets in
-# stage 1 and the denoiser's own copy of the stage-1 encoder; Tier V: the same copy, two thirds in stage 1 and the
+# on that tier in the variant table (not ahead of its base on every set; a variant with fewer seeds that is level
+# with it on the same seeds, like Tier V's `_enclr1e4`, does not replace it). Tier S: half of the short CPU budgets
+# in stage 1 and the denoiser's own copy of the stage-1 encoder; Tier V: the same copy, two thirds in stage 1 and the
 # cameras' whole feature maps. Each was picked on the same evaluation episodes it is reported on (no held-out
-# selection), so its margin leans high. The ablations and variants stay measured against `ABLATION_BASE` or their `VARIANT_BASES`.
+# selection), so its margin leans high. The ablations and variants stay measured against `ABLATION_BASE` or their
+# `VARIANT_BASES`.
 HEADLINE = {"S": "discrete:x0_s1half_sep", "V": "discrete:x0_s1twothirds_flat_sep"}
 # A variant built on another variant is measured against that one (one change at a time), the rest against
 # `ABLATION_BASE`.
@@ -1068,7 +1070,8 @@ def main() -> None:
     headline_intro = ("Ours is, per tier, "
                       + ", ".join(f"Tier {t} `{n}` ({PEER_NOTES[n]})" for t, n in HEADLINE.items())
                       + ". Each is the variant with the best record on its tier in the variant table below (not ahead of "
-                      "its base on every set), picked on the same evaluation episodes it is scored on (no held-out "
+                      "its base on every set; a variant with fewer seeds that is level with it on the same seeds does "
+                      "not replace it), picked on the same evaluation episodes it is scored on (no held-out "
                       "selection), so its margin leans high.")
     figs = []
     if rows:
