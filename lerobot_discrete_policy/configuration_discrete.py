@@ -11,7 +11,7 @@ from lerobot.optim import AdamWConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
 from .checkpoints import CHECKPOINT_FORMAT
-from .schedulers import DiscreteTwoStageSchedulerConfig
+from .schedulers import STAGE1_LR_DECAYS, DiscreteTwoStageSchedulerConfig
 
 TRAINING_STAGES = ("both", "vqvae", "diffusion")
 UNSEEN_INSTRUCTION_MODES = ("warn", "error")
@@ -119,8 +119,10 @@ class DiscreteConfig(PreTrainedConfig):
             included) in stage 2 when `separate_denoiser_encoder=True`, or None for the stage-1 learning rates.
         optimizer_weight_decay: AdamW weight decay.
         optimizer_grad_clip_norm: Gradient clipping norm.
-        scheduler_warmup_steps: Linear warm-up at the start of each stage; stage 1 then stays constant, stage 2
-            decays with a cosine.
+        scheduler_warmup_steps: Linear warm-up at the start of each stage; stage 1 then follows
+            `scheduler_stage1_decay`, stage 2 decays with a cosine.
+        scheduler_stage1_decay: `constant` (stage 1 ends at its peak learning rate, so the frozen VQ-VAE and
+            encoders are the last step's weights) or `cosine` (decays to 0 by the end of stage 1, as stage 2 does).
 
     Checkpoints:
         checkpoint_format: Layout version of this plugin's checkpoints, written into every config.json; a config
@@ -191,6 +193,7 @@ class DiscreteConfig(PreTrainedConfig):
     optimizer_weight_decay: float = 1e-4
     optimizer_grad_clip_norm: float = 10.0
     scheduler_warmup_steps: int = 500
+    scheduler_stage1_decay: str = "constant"
     checkpoint_format: int = CHECKPOINT_FORMAT
 
     def __post_init__(self):
@@ -218,6 +221,10 @@ class DiscreteConfig(PreTrainedConfig):
             raise ValueError(
                 f"optimizer_lr_denoiser_encoder={self.optimizer_lr_denoiser_encoder} sets the learning rate of the "
                 "denoiser's own observation encoder, which exists only with separate_denoiser_encoder=True."
+            )
+        if self.scheduler_stage1_decay not in STAGE1_LR_DECAYS:
+            raise ValueError(
+                f"scheduler_stage1_decay={self.scheduler_stage1_decay!r} must be one of {STAGE1_LR_DECAYS}."
             )
         if self.n_obs_steps != 1:
             raise ValueError(f"n_obs_steps={self.n_obs_steps}: Discrete Policy conditions on the current step; use 1.")
@@ -284,6 +291,7 @@ class DiscreteConfig(PreTrainedConfig):
             num_warmup_steps=self.scheduler_warmup_steps,
             training_stage=self.training_stage,
             vqvae_steps=self.vqvae_steps,
+            stage1_decay=self.scheduler_stage1_decay,
         )
 
     def validate_features(self) -> None:

@@ -14,6 +14,8 @@ from lerobot.optim.schedulers import LRSchedulerConfig
 from torch.optim import Optimizer
 from torch.optim.lr_scheduler import LambdaLR
 
+STAGE1_LR_DECAYS = ("constant", "cosine")
+
 
 def stage_of_step(step: int, training_stage: str, vqvae_steps: int) -> int:
     """The training stage (1 or 2) that optimizer step `step` (0-based) belongs to."""
@@ -33,6 +35,7 @@ class _StageLambda:
     vqvae_steps: int
     num_warmup_steps: int
     num_training_steps: int
+    stage1_decay: str = "constant"
 
     def __call__(self, step: int) -> float:
         if stage_of_step(step, self.training_stage, self.vqvae_steps) != self.group_stage:
@@ -42,8 +45,12 @@ class _StageLambda:
         if local < self.num_warmup_steps:
             return float(local + 1) / float(self.num_warmup_steps + 1)
         if self.group_stage == 1:
-            return 1.0
-        stage_len = max(1, self.num_training_steps - stage_start - self.num_warmup_steps)
+            if self.stage1_decay == "constant":
+                return 1.0
+            stage1_end = self.vqvae_steps if self.training_stage == "both" else self.num_training_steps
+            stage_len = max(1, stage1_end - self.num_warmup_steps)
+        else:
+            stage_len = max(1, self.num_training_steps - stage_start - self.num_warmup_steps)
         progress = min(1.0, float(local - self.num_warmup_steps) / stage_len)
         return 0.5 * (1.0 + math.cos(math.pi * progress))
 
@@ -51,19 +58,24 @@ class _StageLambda:
 @LRSchedulerConfig.register_subclass("discrete_two_stage")
 @dataclass
 class DiscreteTwoStageSchedulerConfig(LRSchedulerConfig):
-    """Warm-up then constant LR for stage 1, warm-up then cosine decay for stage 2; 0 outside a group's stage.
+    """Warm-up then constant (or cosine-decayed) LR for stage 1, warm-up then cosine decay for stage 2; 0 outside a
+    group's stage.
 
     Attributes:
         num_warmup_steps: Linear warm-up steps at the start of each stage.
         training_stage: `both`, `vqvae` or `diffusion` (see `DiscreteConfig.training_stage`).
         vqvae_steps: Stage-1 steps when `training_stage=both`.
+        stage1_decay: `constant` or `cosine` (decays to 0 by the end of stage 1).
     """
 
     num_warmup_steps: int = 500
     training_stage: str = "both"
     vqvae_steps: int = 20_000
+    stage1_decay: str = "constant"
 
     def build(self, optimizer: Optimizer, num_training_steps: int) -> LambdaLR:
+        if self.stage1_decay not in STAGE1_LR_DECAYS:
+            raise ValueError(f"stage1_decay={self.stage1_decay!r} must be one of {STAGE1_LR_DECAYS}.")
         lambdas = []
         for i, group in enumerate(optimizer.param_groups):
             if group.get("stage") not in (1, 2):
@@ -78,6 +90,7 @@ class DiscreteTwoStageSchedulerConfig(LRSchedulerConfig):
                     self.vqvae_steps,
                     self.num_warmup_steps,
                     num_training_steps,
+                    self.stage1_decay,
                 )
             )
         return LambdaLR(optimizer, lambdas, -1)

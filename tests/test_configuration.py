@@ -30,6 +30,7 @@ def test_registered_and_paper_defaults():
         ({"vision_backbone": "vit_b_16"}, "vision_backbone"),
         ({"denoiser_image_condition": "max"}, "denoiser_image_condition"),
         ({"optimizer_lr_denoiser_encoder": 1e-3}, "separate_denoiser_encoder=True"),
+        ({"scheduler_stage1_decay": "linear"}, "scheduler_stage1_decay='linear'"),
     ],
 )
 def test_settings_that_cannot_work_are_refused(kwargs, match):

@@ -1,5 +1,7 @@
+import pytest
 import torch
 
+from lerobot_discrete_policy.configuration_discrete import DiscreteConfig
 from lerobot_discrete_policy.schedulers import DiscreteTwoStageSchedulerConfig, stage_of_step
 
 
@@ -33,3 +35,33 @@ def test_single_stage_runs():
     lrs = _lrs(DiscreteTwoStageSchedulerConfig(num_warmup_steps=0, training_stage="vqvae", vqvae_steps=4), 6)
     assert all(lr1 == 1.0 and lr2 == 0 for lr1, lr2 in lrs)
     assert [stage_of_step(s, "both", 3) for s in range(5)] == [1, 1, 1, 2, 2]
+
+
+def test_stage1_cosine_decays_to_zero_by_the_end_of_stage_1():
+    cfg = DiscreteTwoStageSchedulerConfig(
+        num_warmup_steps=2, training_stage="both", vqvae_steps=10, stage1_decay="cosine"
+    )
+    lrs = _lrs(cfg, 16)
+    stage1 = [lr1 for lr1, _ in lrs[:10]]
+    assert stage1[0] < stage1[2] == 1.0  # the same warm-up as with a constant stage 1
+    assert all(a > b for a, b in zip(stage1[2:], stage1[3:]))  # then strictly decreasing
+    assert stage1[-1] < 0.05
+    assert lrs[10][1] > 0 and lrs[10][0] == 0  # stage 2 starts as before
+    constant = _lrs(DiscreteTwoStageSchedulerConfig(num_warmup_steps=2, training_stage="both", vqvae_steps=10), 16)
+    assert [lr2 for _, lr2 in lrs] == [lr2 for _, lr2 in constant]  # stage 2 unchanged
+
+
+def test_stage1_cosine_spans_the_whole_run_when_training_only_stage_1():
+    lrs = _lrs(DiscreteTwoStageSchedulerConfig(num_warmup_steps=0, training_stage="vqvae", stage1_decay="cosine"), 8)
+    assert lrs[0][0] == 1.0 and 0 < lrs[-1][0] < lrs[4][0] < lrs[1][0]
+
+
+def test_unknown_stage1_decay_is_refused():
+    with pytest.raises(ValueError, match="stage1_decay='linear'"):
+        DiscreteTwoStageSchedulerConfig(stage1_decay="linear").build(_optimizer(), 10)
+
+
+def test_policy_config_passes_its_stage1_decay_to_the_scheduler():
+    preset = DiscreteConfig(vqvae_steps=7, scheduler_stage1_decay="cosine").get_scheduler_preset()
+    assert (preset.stage1_decay, preset.vqvae_steps) == ("cosine", 7)
+    assert DiscreteConfig().get_scheduler_preset().stage1_decay == "constant"  # the default is unchanged
