@@ -66,6 +66,10 @@ PEER_NOTES = {
     "discrete:x0_s1twothirds_flat_sep_enclr1e4": "as `discrete:x0_s1twothirds_flat_sep` + "
                                                  "`--policy.optimizer_lr_denoiser_encoder=1e-4`: the copied encoder "
                                                  "is fine-tuned at a third of stage 1's 3e-4",
+    "discrete:x0_s1twothirds_flat_sep_s1cos": "as `discrete:x0_s1twothirds_flat_sep` + "
+                                              "`--policy.scheduler_stage1_decay=cosine`: stage 1's learning rate "
+                                              "decays to 0 by its end instead of staying at its peak, so the frozen "
+                                              "VQ-VAE and the copied encoder are settled weights",
     "diffusion": "no language input",
     "act": "no language input",
     "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
@@ -78,10 +82,10 @@ TIER_V_NOTES = {
 README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
 ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 # Ours in the headline table, per tier (the nested-set tables and plot are Tier S): the variant with the best record
-# on that tier in the variant table (not ahead of its base on every set; a variant with fewer seeds that is level
-# with it on the same seeds, like Tier V's `_enclr1e4`, does not replace it). Tier S: half of the short CPU budgets
-# in stage 1 and the denoiser's own copy of the stage-1 encoder; Tier V: the same copy, two thirds in stage 1 and the
-# cameras' whole feature maps. Each was picked on the same evaluation episodes it is reported on (no held-out
+# on that tier in the variant table (not ahead of its base on every set; a variant that is only level with it on the
+# same seeds, like Tier V's `_enclr1e4`, does not replace it). Tier S: half of the short CPU budgets in stage 1 and
+# the denoiser's own copy of the stage-1 encoder; Tier V: the same copy, two thirds in stage 1 and the cameras' whole
+# feature maps. Each was picked on the same evaluation episodes it is reported on (no held-out
 # selection), so its margin leans high. The ablations and variants stay measured against `ABLATION_BASE` or their
 # `VARIANT_BASES`.
 HEADLINE = {"S": "discrete:x0_s1half_sep", "V": "discrete:x0_s1twothirds_flat_sep"}
@@ -94,7 +98,8 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1fourfifths_flat_sep": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1half_sep": "discrete:x0_s1half",
                  "discrete:x0_s1twothirds_flat_sep_enclr": "discrete:x0_s1twothirds_flat_sep",
-                 "discrete:x0_s1twothirds_flat_sep_enclr1e4": "discrete:x0_s1twothirds_flat_sep"}
+                 "discrete:x0_s1twothirds_flat_sep_enclr1e4": "discrete:x0_s1twothirds_flat_sep",
+                 "discrete:x0_s1twothirds_flat_sep_s1cos": "discrete:x0_s1twothirds_flat_sep"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
@@ -1070,8 +1075,8 @@ def main() -> None:
     headline_intro = ("Ours is, per tier, "
                       + ", ".join(f"Tier {t} `{n}` ({PEER_NOTES[n]})" for t, n in HEADLINE.items())
                       + ". Each is the variant with the best record on its tier in the variant table below (not ahead of "
-                      "its base on every set; a variant with fewer seeds that is level with it on the same seeds does "
-                      "not replace it), picked on the same evaluation episodes it is scored on (no held-out "
+                      "its base on every set; a variant that is only level with it on the same seeds does not "
+                      "replace it), picked on the same evaluation episodes it is scored on (no held-out "
                       "selection), so its margin leans high.")
     figs = []
     if rows:
