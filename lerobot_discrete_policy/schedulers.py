@@ -44,13 +44,11 @@ class _StageLambda:
         local = step - stage_start
         if local < self.num_warmup_steps:
             return float(local + 1) / float(self.num_warmup_steps + 1)
-        if self.group_stage == 1:
-            if self.stage1_decay == "constant":
-                return 1.0
-            stage1_end = self.vqvae_steps if self.training_stage == "both" else self.num_training_steps
-            stage_len = max(1, stage1_end - self.num_warmup_steps)
-        else:
-            stage_len = max(1, self.num_training_steps - stage_start - self.num_warmup_steps)
+        if self.group_stage == 1 and self.stage1_decay == "constant":
+            return 1.0
+        ends_early = self.group_stage == 1 and self.training_stage == "both"
+        stage_end = self.vqvae_steps if ends_early else self.num_training_steps
+        stage_len = max(1, stage_end - stage_start - self.num_warmup_steps)
         progress = min(1.0, float(local - self.num_warmup_steps) / stage_len)
         return 0.5 * (1.0 + math.cos(math.pi * progress))
 
