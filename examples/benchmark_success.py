@@ -286,7 +286,8 @@ def main() -> None:
     parser.add_argument("--eval_episodes", type=int, default=10, help="per task")
     parser.add_argument("--variant", action="append", default=[],
                         help="NAME=FLAGS: an extra discrete run with these lerobot-train flags (ablations), "
-                             "e.g. 'chunk32=--policy.chunk_size=32 --policy.n_action_steps=16'")
+                             "e.g. 'chunk32=--policy.chunk_size=32 --policy.n_action_steps=16'; "
+                             "PEER:NAME=FLAGS the same for a peer (e.g. 'act:lr1e4=--policy.optimizer_lr=1e-4')")
     parser.add_argument("--jobs", type=int, default=2, help="runs in parallel")
     parser.add_argument("--threads", type=int, default=1, help="torch threads per run")
     parser.add_argument("--out", type=Path, required=True)
@@ -312,7 +313,11 @@ def main() -> None:
                 runs.append((tasks, policy, policy, []))
         for variant in args.variant:
             name, _, flags = variant.partition("=")
-            runs.append((tasks, "discrete", f"discrete:{name}", shlex.split(flags)))
+            policy, _, name = name.rpartition(":")
+            if policy and policy not in PEERS:
+                parser.error(f"--variant {variant!r}: {policy!r} is not one of {', '.join(PEERS)}")
+            policy = policy or "discrete"
+            runs.append((tasks, policy, f"{policy}:{name}", shlex.split(flags)))
     for tasks, policy, _, _ in runs:
         root = dataset_root(args.out, tasks, policy, args.tier)
         ensure_dataset(root, tasks, args.episodes, full_state(policy, args.tier), args.tier, args.image_size)

@@ -103,6 +103,12 @@ class DiscreteConfig(PreTrainedConfig):
             checkpoints with and without).
         beta_schedule, beta_start, beta_end: DDIM noise schedule.
         prediction_type: `epsilon` (the paper's objective) or `sample`.
+        denoiser_ema: Keep an exponential moving average of the stage-2 weights (denoiser, its condition and its
+            own observation encoder) and predict with it, as Diffusion Policy does; the paper is silent, so off by
+            default. Its copy is saved in the checkpoint next to the live weights, which training resumes from.
+        denoiser_ema_power, denoiser_ema_max_decay: Its decay at the (n+1)-th stage-2 step,
+            `min(max_decay, 1 - (1 + n) ** -power)` (diffusers' `EMAModel` warm-up, Diffusion Policy's 0.75 and
+            0.9999): the average starts at the first stage-2 weights and its horizon grows with training.
 
     Two-stage training:
         training_stage: `both`: one `lerobot-train` run, the first `vqvae_steps` optimizer steps train the VQ-VAE
@@ -182,6 +188,9 @@ class DiscreteConfig(PreTrainedConfig):
     beta_start: float = 0.0001
     beta_end: float = 0.02
     prediction_type: str = "epsilon"
+    denoiser_ema: bool = False
+    denoiser_ema_power: float = 0.75
+    denoiser_ema_max_decay: float = 0.9999
 
     # Two-stage training.
     training_stage: str = "both"
@@ -225,6 +234,11 @@ class DiscreteConfig(PreTrainedConfig):
         if self.scheduler_stage1_decay not in STAGE1_LR_DECAYS:
             raise ValueError(
                 f"scheduler_stage1_decay={self.scheduler_stage1_decay!r} must be one of {STAGE1_LR_DECAYS}."
+            )
+        if self.denoiser_ema_power <= 0 or not 0 <= self.denoiser_ema_max_decay < 1:
+            raise ValueError(
+                f"denoiser_ema_power={self.denoiser_ema_power} must be > 0 and denoiser_ema_max_decay="
+                f"{self.denoiser_ema_max_decay} in [0, 1)."
             )
         if self.n_obs_steps != 1:
             raise ValueError(f"n_obs_steps={self.n_obs_steps}: Discrete Policy conditions on the current step; use 1.")

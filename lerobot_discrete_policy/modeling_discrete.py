@@ -28,6 +28,7 @@ from torch import Tensor, nn
 from .checkpoints import check_config_format, load_weights, save_weights
 from .configuration_discrete import DiscreteConfig
 from .datasets import refuse_non_finite
+from .denoiser_ema import DenoiserEMA
 from .language_encoder import LanguageEncoder
 from .latent_diffusion import DenoiserCondition, LatentDiffusion
 from .observation_encoder import ObservationEncoder, ObservationTokens
@@ -68,6 +69,11 @@ class DiscretePolicy(PreTrainedPolicy):
             config, self.observation_encoder.n_vector, self.observation_encoder.image_map_sizes()
         )
         self.latent_diffusion = LatentDiffusion(config, global_cond_dim=self.denoiser_condition.dim)
+        self.denoiser_ema = (
+            DenoiserEMA(self._stage2_modules(), config.denoiser_ema_power, config.denoiser_ema_max_decay)
+            if config.denoiser_ema
+            else None
+        )
 
         # Optimizer steps taken so far, and of those how many trained the VQ-VAE. Persisted with the weights so a
         # resumed run, or a stage-2 run started from a stage-1 checkpoint, knows where it is.
@@ -89,6 +95,19 @@ class DiscretePolicy(PreTrainedPolicy):
     def _stage1_modules(self) -> list[nn.Module]:
         return [self.observation_encoder, self.vqvae]
 
+    def _stage2_modules(self) -> nn.ModuleDict:
+        """The modules stage 2 trains, by attribute name (a view: the same module objects)."""
+        names = ["latent_diffusion", "denoiser_condition"]
+        if self.denoiser_observation_encoder is not None:
+            names.append("denoiser_observation_encoder")
+        return nn.ModuleDict({name: getattr(self, name) for name in names})
+
+    def _inference_stage2_modules(self) -> nn.ModuleDict:
+        """Stage 2's modules as inference uses them: their EMA once it has averaged a step, else the live ones."""
+        if self.denoiser_ema is not None and self.denoiser_ema.ready:
+            return self.denoiser_ema.module
+        return self._stage2_modules()
+
     def train(self, mode: bool = True) -> DiscretePolicy:
         super().train(mode)
         if mode and self.stage == 2:
@@ -103,6 +122,8 @@ class DiscretePolicy(PreTrainedPolicy):
         was_stage_1 = self.stage == 1
         if was_stage_1:
             self.vqvae_steps_done += 1
+        elif self.denoiser_ema is not None:
+            self.denoiser_ema.update_parameters(self._stage2_modules())
         self.optim_step += 1
         if was_stage_1 and self.stage == 2:
             h = self.vqvae.quantizer.health()
@@ -158,11 +179,12 @@ class DiscretePolicy(PreTrainedPolicy):
     def _encode_observation(
         self, batch: dict[str, Tensor], text: Tensor | None
     ) -> tuple[ObservationTokens, Tensor]:
-        """-> (tokens for the VQ-VAE decoder, conditioning vector (B, cond_dim) for the denoiser)."""
+        """-> (tokens for the VQ-VAE decoder, conditioning vector (B, cond_dim) for the denoiser), at inference."""
         obs = self.observation_encoder(batch, text)
-        if self.denoiser_observation_encoder is None:
-            return obs, self.denoiser_condition(obs)
-        return obs, self.denoiser_condition(self.denoiser_observation_encoder(batch, text))
+        stage2 = self._inference_stage2_modules()
+        if "denoiser_observation_encoder" not in stage2:
+            return obs, stage2["denoiser_condition"](obs)
+        return obs, stage2["denoiser_condition"](stage2["denoiser_observation_encoder"](batch, text))
 
     # Training -------------------------------------------------------------------------------------------------
 
@@ -240,7 +262,7 @@ class DiscretePolicy(PreTrainedPolicy):
         self._check_instructions(batch.get("task"))
         text = self._text_embedding(batch)
         obs, cond = self._encode_observation(batch, text)
-        z_h = self.latent_diffusion.sample(cond, noise)
+        z_h = self._inference_stage2_modules()["latent_diffusion"].sample(cond, noise)
         z_e = self.vqvae.quantizer.snap(z_h)
         # float32 also under mixed precision: the unnormalizer and the env expect it (numpy has no bf16).
         return self.vqvae.decoder(z_e, obs.tokens).float()

@@ -56,7 +56,9 @@ def train(out: Path, dataset: Path, text_encoder: str, steps: int, vqvae_steps: 
 
 
 def test_train_both_stages_then_resume_matches_uninterrupted_run(tmp_path, dataset, text_encoder_path):
-    ref_log = train(tmp_path / "ref", dataset, text_encoder_path, steps=6, vqvae_steps=3)
+    # With the stage-2 EMA on, which must resume too.
+    ref_log = train(tmp_path / "ref", dataset, text_encoder_path, steps=6, vqvae_steps=3,
+                    extra=["--policy.denoiser_ema=true"])
     ref = step_losses(ref_log)
     assert sorted(ref) == [1, 2, 3, 4, 5, 6]
     assert re.search(r"step:3 .*stage:1\.000", ref_log) and re.search(r"step:4 .*stage:2\.000", ref_log)
@@ -64,6 +66,8 @@ def test_train_both_stages_then_resume_matches_uninterrupted_run(tmp_path, datas
                 "diffusion_loss"):
         assert f"{key}:" in ref_log
     final_ref = load_file(tmp_path / "ref/checkpoints/000006/pretrained_model/model.safetensors")
+    assert int(final_ref["denoiser_ema.n_averaged"]) == 3
+    assert any(k.startswith("denoiser_ema.module.latent_diffusion.") for k in final_ref)
 
     # A run killed after the step-2 checkpoint (stage 1) and one killed after step 4 (stage 2) resume exactly.
     for killed_after in ("000002", "000004"):
