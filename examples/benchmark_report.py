@@ -70,8 +70,14 @@ PEER_NOTES = {
                                               "`--policy.scheduler_stage1_decay=cosine`: stage 1's learning rate "
                                               "decays to 0 by its end instead of staying at its peak, so the frozen "
                                               "VQ-VAE and the copied encoder are settled weights",
+    "discrete:x0_s1twothirds_flat_sep_ema": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.denoiser_ema=true`: "
+                                            "predicts with an EMA of the stage-2 weights (Diffusion Policy's "
+                                            "warm-up decay, power 0.75), not the last step's",
     "diffusion": "no language input",
     "act": "no language input",
+    "act:lr1e4": "no language input; `--policy.optimizer_lr=1e-4 --policy.optimizer_lr_backbone=1e-4` instead of "
+                 "LeRobot's default 1e-5 for both (our rows train at 3e-4 / 1e-3: a check that the margin is not "
+                 "ACT's untuned learning rate)",
     "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
 }
 # Tier V gives every policy the same two cameras and 4-D state; where that changes what a peer is given, say so.
@@ -98,7 +104,8 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1half_sep": "discrete:x0_s1half",
                  "discrete:x0_s1twothirds_flat_sep_enclr": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_enclr1e4": "discrete:x0_s1twothirds_flat_sep",
-                 "discrete:x0_s1twothirds_flat_sep_s1cos": "discrete:x0_s1twothirds_flat_sep"}
+                 "discrete:x0_s1twothirds_flat_sep_s1cos": "discrete:x0_s1twothirds_flat_sep",
+                 "discrete:x0_s1twothirds_flat_sep_ema": "discrete:x0_s1twothirds_flat_sep"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
