@@ -994,6 +994,18 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
             gaps.append(f"Tier S LeRobot `{group}` group")
     if ("V", "mt10") not in sets:
         gaps.append("Tier V (vision) MT10: no run yet (`benchmark_success.py --tier V`, module docstring)")
+    # A peer re-run with other settings (`act:lr1e4`) somewhere should be re-run so wherever its default ran.
+    variants = defaultdict(set)
+    for tier, t, steps, p in seeds:
+        if is_peer(p) and ":" in p:
+            variants[p.split(":")[0]].add((tier, t, steps))
+    for peer, where in sorted(variants.items()):
+        only_default = sorted(f"Tier {tier} {t} at {steps} steps" for (tier, t, steps, p) in seeds
+                              if p == peer and (tier, t, steps) not in where)
+        if only_default:
+            names = sorted({p for (_, _, _, p) in seeds if p.startswith(peer + ":")})
+            gaps.append(f"`{peer}` only at its defaults (no {', '.join(f'`{n}`' for n in names)}) on: "
+                        + ", ".join(only_default))
     few = sorted(f"{p} on Tier {tier} {t} at {steps} steps" for (tier, t, steps, p), s in seeds.items() if len(s) < 3)
     if few:
         gaps.append("3 training seeds (only 1-2 for: " + ", ".join(few) + ")")

@@ -445,3 +445,15 @@ def test_ab_table_gives_each_setup_against_the_first_of_its_run():
            "chunk_p50_ms": {"discrete (paper size)": 240.0, "act (default)": 80.0},
            "n_action_steps": {"discrete (paper size)": 16, "act (default)": 100}}
     assert "| act (default) | 30 | 80 | -67 % | 0.8 | 18.8x faster |" in ab_table([act])
+
+
+def test_a_peers_variant_counts_as_a_peer_and_its_default_only_sets_are_listed_as_gaps():
+    from benchmark_report import headline_table
+
+    rows = [_row(OURS, 1, 80, 60), _row("act", 1, 50, 30), _row("act:lr1e4", 1, 90, 70),
+            {**_row("act", 1, 20, 20), "steps": 20}, {**_row(OURS, 1, 40, 40), "steps": 20}]
+    md, _ = headline_table(success_tables(rows)[1])
+    assert f"| S | `reach-v3,push-v3` | 10 | `{OURS}` | 70.0 (1) | `act:lr1e4` 80.0 (1) | **-10.0** |" in md
+    assert f"| S | `reach-v3,push-v3` | 20 | `{OURS}` | 40.0 (1) | `act` 20.0 (1) | **+20.0** |" in md
+    gaps = missing(rows, [])
+    assert "`act` only at its defaults (no `act:lr1e4`) on: Tier S reach-v3,push-v3 at 20 steps" in gaps
