@@ -822,7 +822,8 @@ def headline_table(summary: dict) -> tuple[str, str]:
         out.append(f"| {k[0]} | `{k[1]}` | {k[2]} | `{HEADLINE[k[0]]}` | {ours:.1f} ({n}) | `{best}` {peer:.1f} "
                    f"({n_peer}) | **{gap:+.1f}** | {'' if se is None else f'{2 * se:.1f}'} | "
                    f"{'met' if gap >= TARGET_MARGIN else 'missed'} |")
-    missed = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k, (gap, _, _) in margins.items() if gap < TARGET_MARGIN]
+    missed = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps ({gap:+.1f} against `{best}`)"
+              for k, (gap, _, best) in margins.items() if gap < TARGET_MARGIN]
     not_run = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k, pol in sorted(summary.items())
                if k not in margins and any(is_peer(p) for p in pol)]
     verdict = (f"Ours ({ours_md}) meets the +{TARGET_MARGIN}-point target over the best peer on "

@@ -421,8 +421,8 @@ def test_headline_table_holds_each_tiers_headline_against_the_best_peer_on_each_
     assert f"| V | `reach-v3,push-v3` | 10 | `{ours_v}` | 40.0 (1) | `act` 35.0 (1) | **+5.0** |  | missed |" in md
     assert "| 30 |" not in md and "discrete:x0 " not in md and "90.0" not in md  # another of ours is not a peer
     assert verdict == (f"Ours (Tier S `{OURS}`, Tier V `{ours_v}`) meets the +10-point target over the best peer on "
-                       "1 of 3 (tier, set, budget) pairs; missed on: Tier S `reach-v3,push-v3` at 20 steps, "
-                       "Tier V `reach-v3,push-v3` at 10 steps. Not run for ours beside a peer's run: Tier S "
+                       "1 of 3 (tier, set, budget) pairs; missed on: Tier S `reach-v3,push-v3` at 20 steps (+5.0 "
+                       "against `act`), Tier V `reach-v3,push-v3` at 10 steps (+5.0 against `act`). Not run for ours beside a peer's run: Tier S "
                        "`reach-v3,push-v3` at 30 steps.")
 
 
