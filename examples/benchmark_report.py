@@ -78,7 +78,12 @@ PEER_NOTES = {
     "act:lr1e4": "no language input; `--policy.optimizer_lr=1e-4 --policy.optimizer_lr_backbone=1e-4` instead of "
                  "LeRobot's default 1e-5 for both (our rows train at 3e-4 / 1e-3: a check that the margin is not "
                  "ACT's untuned learning rate)",
+    "act:lr3e4": "no language input; `--policy.optimizer_lr=3e-4 --policy.optimizer_lr_backbone=3e-4` (our stage-1 "
+                 "learning rate): is 1e-4 ACT's best?",
     "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
+    "multi_task_dit:lr1e4": "random-weight CLIP text encoder; full 39-D state as observation.state; "
+                            "`--policy.optimizer_lr=1e-4` instead of LeRobot's default 2e-5 (as `act:lr1e4`: is the "
+                            "margin its untuned learning rate?)",
 }
 # Tier V gives every policy the same two cameras and 4-D state; where that changes what a peer is given, say so.
 TIER_V_NOTES = {
@@ -807,6 +812,15 @@ def _difference(a: tuple, b: tuple) -> tuple[float, float | None]:
     return mean - other, se
 
 
+def peers_not_run(policies_by_set: dict, key: tuple) -> list[str]:
+    """The peers (`act`, `diffusion`, ..., in any of their settings) run somewhere on `key`'s tier but in no setting
+    on `key` (tier, set, budget): its "best peer" is only the best of those that were run.
+    `policies_by_set`: (tier, set, steps) -> the policies run there."""
+    base = lambda p: p.split(":")[0]
+    on_tier = {base(p) for k, pol in policies_by_set.items() if k[0] == key[0] for p in pol if is_peer(p)}
+    return sorted(on_tier - {base(p) for p in policies_by_set[key] if is_peer(p)})
+
+
 def headline_table(summary: dict) -> tuple[str, str]:
     """Each tier's `HEADLINE` against the best peer on every (tier, set, budget) both were run on, judged against the
     issue's +10-point target; and a one-line verdict (for the README)."""
@@ -816,19 +830,24 @@ def headline_table(summary: dict) -> tuple[str, str]:
     if not margins:
         return f"No run of ours ({ours_md}) beside a peer yet.\n", ""
     out = ["| tier | set | steps | ours | ours (seeds) | best peer (seeds) | margin | two standard errors | "
-           f"+{TARGET_MARGIN}-point target |", "|---|---|---|---|---|---|---|---|---|"]
+           f"+{TARGET_MARGIN}-point target | peers not run here |", "|---|---|---|---|---|---|---|---|---|---|"]
+    absent = {k: peers_not_run(summary, k) for k in margins}
     for k, (gap, se, best) in margins.items():
         (ours, _, n), (peer, _, n_peer) = summary[k][HEADLINE[k[0]]], summary[k][best]
         out.append(f"| {k[0]} | `{k[1]}` | {k[2]} | `{HEADLINE[k[0]]}` | {ours:.1f} ({n}) | `{best}` {peer:.1f} "
                    f"({n_peer}) | **{gap:+.1f}** | {'' if se is None else f'{2 * se:.1f}'} | "
-                   f"{'met' if gap >= TARGET_MARGIN else 'missed'} |")
+                   f"{'met' if gap >= TARGET_MARGIN else 'missed'} | {', '.join(f'`{p}`' for p in absent[k])} |")
     missed = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps ({gap:+.1f} against `{best}`)"
               for k, (gap, _, best) in margins.items() if gap < TARGET_MARGIN]
+    partial = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k, (gap, _, _) in margins.items()
+               if gap >= TARGET_MARGIN and absent[k]]
     not_run = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k, pol in sorted(summary.items())
                if k not in margins and any(is_peer(p) for p in pol)]
     verdict = (f"Ours ({ours_md}) meets the +{TARGET_MARGIN}-point target over the best peer on "
                f"{len(margins) - len(missed)} of {len(margins)} (tier, set, budget) pairs; missed on: "
                + (", ".join(missed) or "none") + "."
+               + (f" Met only against the peers that were run there (not every peer was): {', '.join(partial)}."
+                  if partial else "")
                + (f" Not run for ours beside a peer's run: {', '.join(not_run)}." if not_run else ""))
     return "\n".join([*out, "", verdict]) + "\n", verdict
 
@@ -1007,6 +1026,15 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
             names = sorted({p for (_, _, _, p) in seeds if p.startswith(peer + ":")})
             gaps.append(f"`{peer}` only at its defaults (no {', '.join(f'`{n}`' for n in names)}) on: "
                         + ", ".join(only_default))
+    by_set = defaultdict(set)
+    for tier, t, steps, p in seeds:
+        by_set[(tier, t, steps)].add(p)
+    unmatched = [f"Tier {k[0]} {k[1]} at {k[2]} steps (no {', '.join(f'`{p}`' for p in absent)})"
+                 for k in sorted(by_set, key=lambda k: (k[0], k[2], k[1]))
+                 if any(not is_peer(p) for p in by_set[k]) and (absent := peers_not_run(by_set, k))]
+    if unmatched:
+        gaps.append("peers not run beside ours, so the best peer there is only the best of those run: "
+                    + ", ".join(unmatched))
     few = sorted(f"{p} on Tier {tier} {t} at {steps} steps" for (tier, t, steps, p), s in seeds.items() if len(s) < 3)
     if few:
         gaps.append("3 training seeds (only 1-2 for: " + ", ".join(few) + ")")
