@@ -813,12 +813,16 @@ def _difference(a: tuple, b: tuple) -> tuple[float, float | None]:
 
 
 def peers_not_run(policies_by_set: dict, key: tuple) -> list[str]:
-    """The peers (`act`, `diffusion`, ..., in any of their settings) run somewhere on `key`'s tier but in no setting
-    on `key` (tier, set, budget): its "best peer" is only the best of those that were run.
+    """The peers run somewhere on `key`'s tier but not on `key` (tier, set, budget), so that its "best peer" is only
+    the best of those run: a peer run here in no setting by its name (`act`), one run here in some settings by the
+    re-tuned settings missing (`act:lr3e4`; not its defaults: a re-tuned run stands in for those).
     `policies_by_set`: (tier, set, steps) -> the policies run there."""
     base = lambda p: p.split(":")[0]
-    on_tier = {base(p) for k, pol in policies_by_set.items() if k[0] == key[0] for p in pol if is_peer(p)}
-    return sorted(on_tier - {base(p) for p in policies_by_set[key] if is_peer(p)})
+    on_tier = {p for k, pol in policies_by_set.items() if k[0] == key[0] for p in pol if is_peer(p)}
+    here = {p for p in policies_by_set[key] if is_peer(p)}
+    bases_here = {base(p) for p in here}
+    return sorted({base(p) for p in on_tier if base(p) not in bases_here}
+                  | {p for p in on_tier - here if base(p) in bases_here and ":" in p})
 
 
 def headline_table(summary: dict) -> tuple[str, str]:
@@ -1014,18 +1018,6 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
             gaps.append(f"Tier S LeRobot `{group}` group")
     if ("V", "mt10") not in sets:
         gaps.append("Tier V (vision) MT10: no run yet (`benchmark_success.py --tier V`, module docstring)")
-    # A peer re-run with other settings (`act:lr1e4`) somewhere should be re-run so wherever its default ran.
-    variants = defaultdict(set)
-    for tier, t, steps, p in seeds:
-        if is_peer(p) and ":" in p:
-            variants[p.split(":")[0]].add((tier, t, steps))
-    for peer, where in sorted(variants.items()):
-        only_default = sorted(f"Tier {tier} {t} at {steps} steps" for (tier, t, steps, p) in seeds
-                              if p == peer and (tier, t, steps) not in where)
-        if only_default:
-            names = sorted({p for (_, _, _, p) in seeds if p.startswith(peer + ":")})
-            gaps.append(f"`{peer}` only at its defaults (no {', '.join(f'`{n}`' for n in names)}) on: "
-                        + ", ".join(only_default))
     by_set = defaultdict(set)
     for tier, t, steps, p in seeds:
         by_set[(tier, t, steps)].add(p)

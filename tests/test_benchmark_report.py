@@ -447,7 +447,7 @@ def test_ab_table_gives_each_setup_against_the_first_of_its_run():
     assert "| act (default) | 30 | 80 | -67 % | 0.8 | 18.8x faster |" in ab_table([act])
 
 
-def test_a_peers_variant_counts_as_a_peer_and_its_default_only_sets_are_listed_as_gaps():
+def test_a_peers_variant_counts_as_a_peer_and_the_sets_it_was_not_run_on_are_listed_as_gaps():
     from benchmark_report import headline_table
 
     rows = [_row(OURS, 1, 80, 60), _row("act", 1, 50, 30), _row("act:lr1e4", 1, 90, 70),
@@ -456,18 +456,25 @@ def test_a_peers_variant_counts_as_a_peer_and_its_default_only_sets_are_listed_a
     assert f"| S | `reach-v3,push-v3` | 10 | `{OURS}` | 70.0 (1) | `act:lr1e4` 80.0 (1) | **-10.0** |" in md
     assert f"| S | `reach-v3,push-v3` | 20 | `{OURS}` | 40.0 (1) | `act` 20.0 (1) | **+20.0** |" in md
     gaps = missing(rows, [])
-    assert "`act` only at its defaults (no `act:lr1e4`) on: Tier S reach-v3,push-v3 at 20 steps" in gaps
+    assert ("peers not run beside ours, so the best peer there is only the best of those run: "
+            "Tier S reach-v3,push-v3 at 20 steps (no `act:lr1e4`)") in gaps
 
 
 def test_a_margin_met_where_a_peer_was_not_run_says_so_in_the_headline_and_the_gaps():
     from benchmark_report import headline_table
 
-    # ACT (here only as `act:lr1e4`) ran at 10 steps, not at 20, where only Diffusion Policy ran beside ours.
+    # ACT ran at 10 steps (re-tuned, `act:lr1e4`), not at 20, where only Diffusion Policy ran beside ours; at 30
+    # steps only ACT at its defaults ran: the re-tuned setting is missing there (its missing defaults at 10 are not).
     rows = [_row(OURS, 1, 80, 60), _row("act:lr1e4", 1, 60, 40), _row("diffusion", 1, 20, 20),
-            {**_row(OURS, 1, 80, 60), "steps": 20}, {**_row("diffusion", 1, 30, 30), "steps": 20}]
+            {**_row(OURS, 1, 80, 60), "steps": 20}, {**_row("diffusion", 1, 30, 30), "steps": 20},
+            {**_row(OURS, 1, 80, 60), "steps": 30}, {**_row("act", 1, 30, 30), "steps": 30}]
     md, verdict = headline_table(success_tables(rows)[1])
     assert f"| S | `reach-v3,push-v3` | 10 | `{OURS}` | 70.0 (1) | `act:lr1e4` 50.0 (1) | **+20.0** |  | met |  |" in md
     assert f"| S | `reach-v3,push-v3` | 20 | `{OURS}` | 70.0 (1) | `diffusion` 30.0 (1) | **+40.0** |  | met | `act` |" in md
-    assert "Met only against the peers that were run there (not every peer was): Tier S `reach-v3,push-v3` at 20 steps." in verdict
+    assert ("Met only against the peers that were run there (not every peer was): Tier S `reach-v3,push-v3` at 20 "
+            "steps, Tier S `reach-v3,push-v3` at 30 steps.") in verdict
     assert ("peers not run beside ours, so the best peer there is only the best of those run: "
-            "Tier S reach-v3,push-v3 at 20 steps (no `act`)") in missing(rows, [])
+            "Tier S reach-v3,push-v3 at 20 steps (no `act`), "
+            "Tier S reach-v3,push-v3 at 30 steps (no `act:lr1e4`, `diffusion`)") in missing(rows, [])
+    assert (f"| S | `reach-v3,push-v3` | 30 | `{OURS}` | 70.0 (1) | `act` 30.0 (1) | **+40.0** |  | met | "
+            "`act:lr1e4`, `diffusion` |") in md
