@@ -25,11 +25,13 @@ too slow for a multi-seed table; every other setting is the policy's default):
 - `act`: LeRobot's ACT (VAE, KL weight 10), chunk 16 / 8 executed (its default 100 open-loop steps would be more than
   the slower tasks' whole demonstrations). No language input. Its default learning rate, 1e-5 (backbone too), is
   set for a pretrained backbone and long runs; `--variant 'act:lr1e4=--policy.optimizer_lr=1e-4
-  --policy.optimizer_lr_backbone=1e-4'` runs it at 1e-4 (on Tier V MT10 +24 points: BENCHMARKS.md).
+  --policy.optimizer_lr_backbone=1e-4'` runs it at 1e-4 (on Tier V MT10 +24 points), `act:lr3e4` at 3e-4 (on Tier S
+  MT10 better still: level with ours; BENCHMARKS.md).
 - `multi_task_dit`: LeRobot's language-conditioned Multi-Task DiT (DDPM 100 steps, 2 observation steps); CLIP is the
   only encoder it accepts and cannot be downloaded here, so it gets a random-weight CLIP (examples/offline_models.py). It
   reads only `observation.state`, so it trains on the dataset variant whose `observation.state` is the whole 39-D
-  MetaWorld observation (the same information the others get as state + environment_state).
+  MetaWorld observation (the same information the others get as state + environment_state). Its default learning
+  rate is 2e-5; `multi_task_dit:lr1e4=--policy.optimizer_lr=1e-4` runs it at 1e-4.
 - `vqbet`: LeRobot's VQ-BeT requires exactly one camera, so it has no Tier S row.
 
 Tier V (vision: MetaWorld's `corner2` and `corner3` cameras at `--image_size` + the 4-D hand/gripper state + the
