@@ -60,6 +60,10 @@ PEER_NOTES = {
                                          "fifths of the steps",
     "discrete:x0_s1half_sep": "as `discrete:x0_s1half` + `--policy.separate_denoiser_encoder=true`: the denoiser "
                               "reads its own copy of the trained stage-1 observation encoder, fine-tuned in stage 2",
+    "discrete:x0_s1twothirds_sep": "as `discrete:x0_s1half_sep` with `--policy.vqvae_steps` two thirds of the "
+                                   "steps: stage 1's L1 still falls at the half-way switch",
+    "discrete:x0_s1half_sep_lr1e3": "as `discrete:x0_s1half_sep` + `--policy.optimizer_lr=1e-3` (stage 1 and the "
+                                    "copied encoder at the denoiser's rate, not 3e-4)",
     "discrete:x0_s1twothirds_flat_sep_enclr": "as `discrete:x0_s1twothirds_flat_sep` + "
                                               "`--policy.optimizer_lr_denoiser_encoder=1e-3`: the copied encoder "
                                               "is fine-tuned at the denoiser's learning rate, not stage 1's 3e-4",
@@ -80,6 +84,8 @@ PEER_NOTES = {
                  "ACT's untuned learning rate)",
     "act:lr3e4": "no language input; `--policy.optimizer_lr=3e-4 --policy.optimizer_lr_backbone=3e-4` (our stage-1 "
                  "learning rate): is 1e-4 ACT's best?",
+    "act:lr1e3": "no language input; `--policy.optimizer_lr=1e-3 --policy.optimizer_lr_backbone=1e-3`: is 3e-4 "
+                 "ACT's best?",
     "multi_task_dit": "random-weight CLIP text encoder; full 39-D state as observation.state",
     "multi_task_dit:lr1e4": "random-weight CLIP text encoder; full 39-D state as observation.state; "
                             "`--policy.optimizer_lr=1e-4` instead of LeRobot's default 2e-5 (as `act:lr1e4`: is the "
@@ -107,6 +113,8 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1half_flat_sep": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1fourfifths_flat_sep": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1half_sep": "discrete:x0_s1half",
+                 "discrete:x0_s1twothirds_sep": "discrete:x0_s1half_sep",
+                 "discrete:x0_s1half_sep_lr1e3": "discrete:x0_s1half_sep",
                  "discrete:x0_s1twothirds_flat_sep_enclr": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_enclr1e4": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_s1cos": "discrete:x0_s1twothirds_flat_sep",
