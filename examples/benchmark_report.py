@@ -820,17 +820,28 @@ def _difference(a: tuple, b: tuple) -> tuple[float, float | None]:
     return mean - other, se
 
 
-def peers_not_run(policies_by_set: dict, key: tuple) -> list[str]:
+def peers_not_run(summary: dict, key: tuple) -> list[str]:
     """The peers run somewhere on `key`'s tier but not on `key` (tier, set, budget), so that its "best peer" is only
     the best of those run: a peer run here in no setting by its name (`act`), one run here in some settings by the
-    re-tuned settings missing (`act:lr3e4`; not its defaults: a re-tuned run stands in for those).
-    `policies_by_set`: (tier, set, steps) -> the policies run there."""
+    re-tuned settings missing (`act:lr3e4`; not its defaults: a re-tuned run stands in for those), leaving out a
+    setting that another setting of the same peer beat on every set of the tier where both ran (`act:lr1e3` below
+    `act:lr3e4`): running it would not raise the best peer.
+    `summary`: (tier, set, steps) -> {policy: (mean, sd, n)}, as `success_tables` returns it."""
     base = lambda p: p.split(":")[0]
-    on_tier = {p for k, pol in policies_by_set.items() if k[0] == key[0] for p in pol if is_peer(p)}
-    here = {p for p in policies_by_set[key] if is_peer(p)}
+    tier = {k: means for k, means in summary.items() if k[0] == key[0]}
+    on_tier = {p for means in tier.values() for p in means if is_peer(p)}
+
+    def beaten(p: str) -> bool:
+        for q in on_tier - {p}:
+            shared = [means for means in tier.values() if p in means and q in means]
+            if base(q) == base(p) and shared and all(m[q][0] > m[p][0] for m in shared):
+                return True
+        return False
+
+    here = {p for p in summary[key] if is_peer(p)}
     bases_here = {base(p) for p in here}
     return sorted({base(p) for p in on_tier if base(p) not in bases_here}
-                  | {p for p in on_tier - here if base(p) in bases_here and ":" in p})
+                  | {p for p in on_tier - here if base(p) in bases_here and ":" in p and not beaten(p)})
 
 
 def headline_table(summary: dict) -> tuple[str, str]:
@@ -1026,9 +1037,7 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
             gaps.append(f"Tier S LeRobot `{group}` group")
     if ("V", "mt10") not in sets:
         gaps.append("Tier V (vision) MT10: no run yet (`benchmark_success.py --tier V`, module docstring)")
-    by_set = defaultdict(set)
-    for tier, t, steps, p in seeds:
-        by_set[(tier, t, steps)].add(p)
+    by_set = success_tables([r for r in rows if not r["policy"].startswith(ABLATION_PREFIX)])[1]
     unmatched = [f"Tier {k[0]} {k[1]} at {k[2]} steps (no {', '.join(f'`{p}`' for p in absent)})"
                  for k in sorted(by_set, key=lambda k: (k[0], k[2], k[1]))
                  if any(not is_peer(p) for p in by_set[k]) and (absent := peers_not_run(by_set, k))]
@@ -1124,7 +1133,10 @@ def main() -> None:
                       + ". Each is the variant with the best record on its tier in the variant table below (not ahead of "
                       "its base on every set; a variant that is only level with it on the same seeds does not "
                       "replace it), picked on the same evaluation episodes it is scored on (no held-out "
-                      "selection), so its margin leans high.")
+                      "selection), so its margin leans high; a variant run on only some of the tier's sets stays in "
+                      "the variant table. `peers not run here`: the peers, and the re-tuned settings of a peer, that "
+                      "ran elsewhere on the tier but not on that set, so that its best peer is only the best of those "
+                      "run (a setting that another setting of the same peer beat wherever both ran is not listed).")
     figs = []
     if rows:
         figs += [success_plot(rows, FIGURES / f"tier_{t.lower()}_success_per_task.png", t) for t in ("S", "V")]

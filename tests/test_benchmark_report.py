@@ -460,6 +460,23 @@ def test_a_peers_variant_counts_as_a_peer_and_the_sets_it_was_not_run_on_are_lis
             "Tier S reach-v3,push-v3 at 20 steps (no `act:lr1e4`)") in gaps
 
 
+def test_a_peer_setting_beaten_by_another_setting_of_that_peer_is_not_listed_as_missing():
+    from benchmark_report import headline_table
+
+    # At 10 steps ACT at 3e-4 beat ACT at 1e-3; at 20 steps only ACT at 1e-4 ran beside ours: the 3e-4 setting is
+    # missing there, the 1e-3 one is not (running it could not raise the best peer, as far as was measured).
+    rows = [_row(OURS, 1, 80, 60), _row("act:lr3e4", 1, 60, 40), _row("act:lr1e3", 1, 50, 40),
+            {**_row(OURS, 1, 80, 60), "steps": 20}, {**_row("act:lr1e4", 1, 30, 30), "steps": 20}]
+    md, _ = headline_table(success_tables(rows)[1])
+    assert (f"| S | `reach-v3,push-v3` | 20 | `{OURS}` | 70.0 (1) | `act:lr1e4` 30.0 (1) | **+40.0** |  | met | "
+            "`act:lr3e4` |") in md
+    assert "Tier S reach-v3,push-v3 at 20 steps (no `act:lr3e4`)" in "\n".join(missing(rows, []))
+    # Level is not beaten: a setting that tied somewhere is still listed.
+    rows[2] = _row("act:lr1e3", 1, 60, 40)
+    md, _ = headline_table(success_tables(rows)[1])
+    assert "| met | `act:lr1e3`, `act:lr3e4` |" in md
+
+
 def test_a_margin_met_where_a_peer_was_not_run_says_so_in_the_headline_and_the_gaps():
     from benchmark_report import headline_table
 
