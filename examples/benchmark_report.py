@@ -67,6 +67,10 @@ PEER_NOTES = {
     "discrete:x0_s1twothirds_flat_sep_lr1e3": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.optimizer_lr=1e-3` "
                                               "(stage 1 and the copied encoder at the denoiser's rate, not 3e-4: "
                                               "Tier S's headline change, on cameras)",
+    "discrete:x0_s1twothirds_flat_sep_lr1e3_enc3e4": "as `discrete:x0_s1twothirds_flat_sep` + "
+                                                     "`--policy.optimizer_lr=1e-3 "
+                                                     "--policy.optimizer_lr_denoiser_encoder=3e-4`: only stage 1 at "
+                                                     "1e-3, the copied encoder kept at 3e-4",
     "discrete:x0_s1twothirds_flat_sep_enclr": "as `discrete:x0_s1twothirds_flat_sep` + "
                                               "`--policy.optimizer_lr_denoiser_encoder=1e-3`: the copied encoder "
                                               "is fine-tuned at the denoiser's learning rate, not stage 1's 3e-4",
@@ -124,7 +128,8 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep_enclr1e4": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_s1cos": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_ema": "discrete:x0_s1twothirds_flat_sep",
-                 "discrete:x0_s1twothirds_flat_sep_lr1e3": "discrete:x0_s1twothirds_flat_sep"}
+                 "discrete:x0_s1twothirds_flat_sep_lr1e3": "discrete:x0_s1twothirds_flat_sep",
+                 "discrete:x0_s1twothirds_flat_sep_lr1e3_enc3e4": "discrete:x0_s1twothirds_flat_sep"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
