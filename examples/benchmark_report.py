@@ -109,10 +109,10 @@ ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 # on that tier in the variant table (not ahead of its base on every set; a variant that is only level with it on the
 # same seeds, like Tier V's `_enclr1e4`, does not replace it). Tier S: half of the short CPU budgets in stage 1, the
 # denoiser's own copy of the stage-1 encoder and stage-1 learning rate 1e-3 (ahead of 3e-4 on every Tier S set both
-# ran on, as ACT was re-tuned to its best of 1e-5..1e-3); Tier V: the same copy, two thirds in stage 1 and the
-# cameras' whole feature maps. Each was picked on the same evaluation episodes it is reported on (no held-out
-# selection), so its margin leans high. The ablations and variants stay measured against `ABLATION_BASE` or their
-# `VARIANT_BASES`.
+# ran on, as ACT was re-tuned to its best of 1e-5..1e-3; on Tier V's cameras 1e-3 was behind); Tier V: the same
+# copy, two thirds in stage 1 and the cameras' whole feature maps. Each was picked on the same evaluation episodes
+# it is reported on (no held-out selection), so its margin leans high. The ablations and variants stay measured
+# against `ABLATION_BASE` or their `VARIANT_BASES`.
 HEADLINE = {"S": "discrete:x0_s1half_sep_lr1e3", "V": "discrete:x0_s1twothirds_flat_sep"}
 # A variant built on another variant is measured against that one (one change at a time), the rest against
 # `ABLATION_BASE`.
