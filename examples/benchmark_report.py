@@ -81,6 +81,10 @@ PEER_NOTES = {
                                               "`--policy.scheduler_stage1_decay=cosine`: stage 1's learning rate "
                                               "decays to 0 by its end instead of staying at its peak, so the frozen "
                                               "VQ-VAE and the copied encoder are settled weights",
+    "discrete:x0_s1twothirds_flat_sep_cb128": "as `discrete:x0_s1twothirds_flat_sep` + "
+                                              "`--policy.codebook_size=128` (the CPU set's 256 halved): fewer codes "
+                                              "for the denoiser to tell apart from the cameras",
+    "discrete:x0_s1twothirds_flat_sep_cb64": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.codebook_size=64`",
     "discrete:x0_s1twothirds_flat_sep_ema": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.denoiser_ema=true`: "
                                             "predicts with an EMA of the stage-2 weights (Diffusion Policy's "
                                             "warm-up decay, power 0.75), not the last step's",
@@ -129,7 +133,9 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep_s1cos": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_ema": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_lr1e3": "discrete:x0_s1twothirds_flat_sep",
-                 "discrete:x0_s1twothirds_flat_sep_lr1e3_enc3e4": "discrete:x0_s1twothirds_flat_sep"}
+                 "discrete:x0_s1twothirds_flat_sep_lr1e3_enc3e4": "discrete:x0_s1twothirds_flat_sep",
+                 "discrete:x0_s1twothirds_flat_sep_cb128": "discrete:x0_s1twothirds_flat_sep",
+                 "discrete:x0_s1twothirds_flat_sep_cb64": "discrete:x0_s1twothirds_flat_sep"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
