@@ -24,5 +24,18 @@ def repo_commit() -> str:
 
 
 def machine() -> str:
-    """The machine a result line was measured on."""
-    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, no GPU"
+    """The machine a result line was measured on, e.g. "x86_64 AMD EPYC (AVX2), 2 cores, no GPU". Hosts of one
+    machine class differ in CPU, and CPU speed with them (on 2026-12-18 an AVX2-only AMD EPYC trained Tier V ~2.7x
+    slower than the rows of earlier sessions), so the CPU model and widest vector extension are part of it where
+    Linux says."""
+    arch = platform.processor() or platform.machine()
+    cpuinfo = Path("/proc/cpuinfo")
+    fields = {}
+    if cpuinfo.exists():
+        for line in cpuinfo.read_text().splitlines():
+            key, _, value = line.partition(":")
+            fields.setdefault(key.strip(), value.strip())
+    flags = set(fields.get("flags", "").split())
+    simd = "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else ""
+    cpu = " ".join(filter(None, [arch, fields.get("model name", "")])) + (f" ({simd})" if simd else "")
+    return f"{cpu}, {os.cpu_count()} cores, no GPU"
