@@ -908,16 +908,19 @@ def variant_table(summary: dict) -> str:
         out += [f"`{v}` against `{base_name}` (`{v}`: {PEER_NOTES.get(v, 'see its rows')}):", "",
                 f"| tier | set | steps | `{base_name}` (seeds) | `{v}` (seeds) | difference | two standard errors | "
                 "verdict |", "|---|---|---|---|---|---|---|---|"]
-        ahead = 0
+        better = positive = 0
         for k in keys:
             (base, _, n_base), (mean, _, n) = summary[k][base_name], summary[k][v]
             diff, se = _difference(summary[k][v], summary[k][base_name])
-            ahead += diff > 0
+            positive += diff > 0
             verdict = ("n/a (a 1-seed row)" if se is None else
                        {1: "better", -1: "worse", 0: "within the seeds' spread"}[_beyond_spread(diff, 2 * se)])
+            better += verdict == "better"
             out.append(f"| {k[0]} | `{k[1]}` | {k[2]} | {base:.1f} ({n_base}) | {mean:.1f} ({n}) | {diff:+.1f} | "
                        f"{'' if se is None else f'{2 * se:.1f}'} | {verdict} |")
-        out += ["", f"Ahead on {ahead} of {len(keys)} (set, budget) pairs.", ""]
+        # a positive difference inside the seeds' spread is not a win: count the verdicts, show the signs apart
+        out += ["", f"Better (beyond two standard errors) on {better} of {len(keys)} (set, budget) pairs; "
+                f"a positive difference on {positive}.", ""]
     return "\n".join(out) if out else "No variant of ours run beside its base yet.\n"
 
 

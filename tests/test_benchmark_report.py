@@ -246,12 +246,18 @@ def test_variant_table_compares_each_variant_with_discrete_x0_on_the_same_set_an
     rows = [_mt_row("discrete:x0", 1, 60, 40, ""), _mt_row("discrete:x0", 2, 62, 42, ""),
             _mt_row("discrete:x0_s1half", 1, 80, 60, ""), _mt_row("discrete:x0_s1half", 2, 84, 64, ""),
             _mt_row("discrete:x0_exec4", 1, 50, 50, ""), _mt_row("diffusion", 1, 10, 10, ""),
+            _mt_row("discrete:x0_cb128", 1, 60, 40, ""), _mt_row("discrete:x0_cb128", 2, 66, 46, ""),
             {**_mt_row("discrete:x0_s1half", 1, 90, 90, ""), "steps": 20}]  # no x0 row at 20 steps: not compared
     md = variant_table(success_tables(rows)[1])
     # x0 51 (sd 1.41), s1half 72 (sd 2.83): +21 against 2 * sqrt(2/2 + 8/2) = 4.5
     assert "| S | `reach-v3,push-v3` | 10 | 51.0 (2) | 72.0 (2) | +21.0 | 4.5 | better |" in md
     assert "| S | `reach-v3,push-v3` | 10 | 51.0 (2) | 50.0 (1) | -1.0 |  | n/a (a 1-seed row) |" in md
-    assert md.count("Ahead on 1 of 1") == 1 and "Ahead on 0 of 1" in md
+    # cb128 53 (sd 4.24): +2 against 2 * sqrt(2/2 + 18/2) = 6.3, a positive difference but not a better one
+    assert "| S | `reach-v3,push-v3` | 10 | 51.0 (2) | 53.0 (2) | +2.0 | 6.3 | within the seeds' spread |" in md
+    better = "Better (beyond two standard errors) on 1 of 1 (set, budget) pairs; a positive difference on 1."
+    assert md.count(better) == 1
+    assert md.count("on 0 of 1 (set, budget) pairs; a positive difference on 1.") == 1
+    assert md.count("on 0 of 1 (set, budget) pairs; a positive difference on 0.") == 1
     assert "| 20 |" not in md and "diffusion" not in md.split("against")[0]
 
 
