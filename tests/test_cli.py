@@ -7,6 +7,7 @@ import os
 import re
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -24,8 +25,15 @@ def run(cmd: list[str], env_extra: dict | None = None, timeout: int = 900) -> st
     # The CLIs installed next to this interpreter, whether or not its environment is activated.
     path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl", "PATH": path, **(env_extra or {})}
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
-    out = proc.stdout + proc.stderr
+    # Its own session, so that on a timeout the whole group goes (`accelerate launch` leaves its ranks behind).
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+                            start_new_session=True)
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, _ = proc.communicate()
+        pytest.fail(f"{' '.join(cmd)} still running after {timeout} s, killed:\n{out[-6000:]}")
     assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{out[-6000:]}"
     return out
 
