@@ -660,6 +660,43 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def goal_marker_table(rows: list[dict], success_rows: list[dict]) -> str:
+    """Per task, the pixels MetaWorld's goal marker covers in Tier V's cameras (examples/goal_pixels.py) beside the
+    Tier V success of the best peer and of our best policy (by mean success over their seeds), on the Tier V runs
+    whose set holds every measured task."""
+    if not rows:
+        return ("Not measured yet: `python examples/goal_pixels.py --tasks mt10 --image_sizes 48,96 "
+                "--out examples/results/goal_pixels.jsonl`.\n")
+    sizes = sorted({r["image_size"] for r in rows})
+    pixels = {(r["task"], r["image_size"]): r["pixels"] for r in rows}
+    tasks = list(dict.fromkeys(r["task"] for r in rows))
+    tier_v = [r for r in success_rows if r["tier"] == "V" and set(tasks) <= set(r["per_task_success"])]
+    runs: dict[tuple, list[dict]] = defaultdict(list)
+    for r in tier_v:
+        runs[(r["policy"], r["steps"])].append(r)
+    best = {}
+    for peer in (True, False):
+        means = {k: statistics.mean(r["mean_success"] for r in v) for k, v in runs.items() if is_peer(k[0]) == peer}
+        if means:
+            best[peer] = max(means, key=means.get)
+    header = ["task", *(f"goal px at {n}x{n} (corner2 / corner3)" for n in sizes),
+              *(f"Tier V success % `{best[p][0]}` ({best[p][1]} steps)" for p in (True, False) if p in best)]
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for task in tasks:
+        cells = [task]
+        for n in sizes:
+            px = pixels.get((task, n))
+            cells.append("no goal site" if px is None else " / ".join(f"{px[c]['mean']:.1f}" for c in px))
+        for p in (True, False):
+            if p in best:
+                v = runs[best[p]]
+                cells.append(f"{statistics.mean(r['per_task_success'][task] for r in v):.0f}")
+        out.append("| " + " | ".join(cells) + " |")
+    out.append("\nPixels that change when the `goal` site is hidden, mean over each row's resets (env seeds from "
+               "1000). Commands: " + "; ".join(sorted({f"{r['date']}: `{r['cmd']}`" for r in rows})) + ".\n")
+    return "\n".join(out)
+
+
 def embodiment_table(rows: list[dict]) -> str:
     if not rows:
         return "Not measured yet: `EMBODIMENT=aloha|kitchen bash examples/embodiment_job.sh`.\n"
@@ -1239,6 +1276,9 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 ## Where our actions go wrong, per task (stage 1 vs stage 2)
 
 {error_table(_load(RESULTS / "error_per_task.jsonl"), all_rows)}
+### What Tier V's cameras show of the goal
+
+{goal_marker_table(_load(RESULTS / "goal_pixels.jsonl"), all_rows)}
 ## Latent space (Tier S, MT10 models; issue 5)
 
 {latent_table(args.latents)}
