@@ -115,6 +115,13 @@ class DiscreteConfig(PreTrainedConfig):
             and observation encoders, the rest the latent diffusion model with them frozen. `vqvae`: stage 1 only.
             `diffusion`: stage 2 only, starting from a stage-1 checkpoint given with `--policy.path`.
         vqvae_steps: Stage-1 optimizer steps when `training_stage=both`.
+        denoiser_start_step: With `training_stage=both`, the optimizer step at which the latent diffusion model
+            starts training, or None for `vqvae_steps` (the paper: stage 2 starts when stage 1 ends). An earlier
+            step makes the stages overlap: up to `vqvae_steps` one step trains both, the denoiser on the VQ-VAE's
+            current codes (no gradient into the VQ-VAE), conditioned on the stage-1 observation encoder, which its
+            loss then trains too (what the denoiser must tell apart, the encoder must see, not only what the
+            decoder needs beside the codes), or with `separate_denoiser_encoder` on its own copy taken at this
+            step. `vqvae_steps` equal to `--steps` keeps stage 1 training to the end. Not in the paper.
         optimizer_lr: Peak learning rate of both stages.
         optimizer_lr_diffusion: Peak learning rate of the latent diffusion model in stage 2, or None for
             `optimizer_lr` (short CPU runs learn the denoiser faster with a higher one).
@@ -195,6 +202,7 @@ class DiscreteConfig(PreTrainedConfig):
     # Two-stage training.
     training_stage: str = "both"
     vqvae_steps: int = 20_000
+    denoiser_start_step: int | None = None
     optimizer_lr: float = 1e-4
     optimizer_lr_diffusion: float | None = None
     optimizer_lr_backbone: float = 1e-5
@@ -248,6 +256,13 @@ class DiscreteConfig(PreTrainedConfig):
             raise ValueError(f"training_stage={self.training_stage!r} must be one of {TRAINING_STAGES}.")
         if self.training_stage == "both" and self.vqvae_steps < 1:
             raise ValueError(f"vqvae_steps={self.vqvae_steps}: training_stage='both' needs at least one stage-1 step.")
+        if self.denoiser_start_step is not None and (
+            self.training_stage != "both" or not 0 <= self.denoiser_start_step <= self.vqvae_steps
+        ):
+            raise ValueError(
+                f"denoiser_start_step={self.denoiser_start_step} must be in [0, vqvae_steps={self.vqvae_steps}] "
+                f"and needs training_stage='both' (got {self.training_stage!r})."
+            )
         for name in ("n_latent", "latent_dim", "chunk_size", "hidden_dim", "n_encoder_layers", "n_decoder_layers"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}={getattr(self, name)} must be >= 1.")
@@ -306,6 +321,7 @@ class DiscreteConfig(PreTrainedConfig):
             training_stage=self.training_stage,
             vqvae_steps=self.vqvae_steps,
             stage1_decay=self.scheduler_stage1_decay,
+            denoiser_start_step=self.denoiser_start_step,
         )
 
     def validate_features(self) -> None:

@@ -32,7 +32,7 @@ from .denoiser_ema import DenoiserEMA
 from .language_encoder import LanguageEncoder
 from .latent_diffusion import DenoiserCondition, LatentDiffusion
 from .observation_encoder import ObservationEncoder, ObservationTokens
-from .schedulers import stage_of_step
+from .schedulers import denoiser_start, stage_of_step, stage_trains
 from .vqvae import ActionVQVAE, VectorQuantizer, vq_loss
 
 
@@ -92,6 +92,18 @@ class DiscretePolicy(PreTrainedPolicy):
         """1 while the VQ-VAE trains, 2 while the latent diffusion model trains."""
         return stage_of_step(int(self.optim_step), self.config.training_stage, self.config.vqvae_steps)
 
+    @property
+    def denoiser_trains(self) -> bool:
+        """Whether this step trains the latent diffusion model: in stage 2, and in stage 1 from
+        `config.denoiser_start_step` on."""
+        c = self.config
+        return stage_trains(2, int(self.optim_step), c.training_stage, c.vqvae_steps, c.denoiser_start_step)
+
+    def _denoiser_first_step(self) -> int:
+        if self.config.training_stage == "diffusion":  # a stage-2 run from a stage-1 checkpoint
+            return int(self.vqvae_steps_done)
+        return denoiser_start(self.config.vqvae_steps, self.config.denoiser_start_step)
+
     def _stage1_modules(self) -> list[nn.Module]:
         return [self.observation_encoder, self.vqvae]
 
@@ -122,7 +134,7 @@ class DiscretePolicy(PreTrainedPolicy):
         was_stage_1 = self.stage == 1
         if was_stage_1:
             self.vqvae_steps_done += 1
-        elif self.denoiser_ema is not None:
+        if self.denoiser_ema is not None and self.denoiser_trains:
             self.denoiser_ema.update_parameters(self._stage2_modules())
         self.optim_step += 1
         if was_stage_1 and self.stage == 2:
@@ -214,6 +226,7 @@ class DiscretePolicy(PreTrainedPolicy):
         stage = self.stage
         actions, state = batch[ACTION], batch.get(OBS_STATE)
         text = self._text_embedding(batch)
+        obs, quantized, loss, logs = None, None, None, {}
         if stage == 1:
             obs = self.observation_encoder(batch, text)
             out = self.vqvae(actions, state, obs.tokens)
@@ -231,22 +244,33 @@ class DiscretePolicy(PreTrainedPolicy):
                     "Start it from a stage-1 checkpoint: --policy.path=<run>/checkpoints/last/pretrained_model "
                     "--policy.training_stage=diffusion."
                 )
-            if self.denoiser_observation_encoder is not None and int(self.optim_step) == int(self.vqvae_steps_done):
-                # First stage-2 step (also of a `training_stage=diffusion` run from a stage-1 checkpoint): the
-                # denoiser's encoder starts from what stage 1 learned instead of from scratch, which on a short
-                # budget leaves it too few steps to learn to see.
-                self.denoiser_observation_encoder.load_state_dict(self.observation_encoder.state_dict())
             with torch.no_grad():
                 quantized = self.vqvae.quantize_chunk(actions, state)
-                if self.denoiser_observation_encoder is None:
-                    obs = self.observation_encoder(batch, text)
-            if self.denoiser_observation_encoder is not None:
-                obs = self.denoiser_observation_encoder(batch, text)
-            loss = self.latent_diffusion.loss(quantized.z_q, self.denoiser_condition(obs))
-            logs = {"diffusion_loss": loss.item()}
+        if self.denoiser_trains:
+            diffusion_loss = self._denoiser_loss(batch, text, obs, quantized.z_q.detach())
+            loss = diffusion_loss if loss is None else loss + diffusion_loss
+            logs["diffusion_loss"] = diffusion_loss.item()
         perplexity, codes_in_use = VectorQuantizer.usage(quantized.indices, self.config.codebook_size)
         logs.update({"stage": stage, "codebook_perplexity": perplexity, "codes_in_use": codes_in_use})
         return loss, logs
+
+    def _denoiser_loss(
+        self, batch: dict[str, Tensor], text: Tensor | None, obs: ObservationTokens | None, z_q: Tensor
+    ) -> Tensor:
+        """The latent diffusion loss on the chunk's codes `z_q` (B, n_latent, latent_dim). `obs` is this step's
+        stage-1 encoder output when stage 1 trains too (overlapping stages), else None."""
+        own_encoder = self.denoiser_observation_encoder
+        if own_encoder is not None and int(self.optim_step) == self._denoiser_first_step():
+            # The denoiser's encoder starts from what stage 1 learned instead of from scratch, which on a short
+            # budget leaves it too few steps to learn to see.
+            own_encoder.load_state_dict(self.observation_encoder.state_dict())
+        if own_encoder is not None:
+            obs = own_encoder(batch, text)
+        elif obs is None:
+            with torch.no_grad():
+                obs = self.observation_encoder(batch, text)
+        # Overlapping stages: `obs` keeps its graph, so the denoising loss trains the stage-1 encoder too.
+        return self.latent_diffusion.loss(z_q, self.denoiser_condition(obs))
 
     # Inference ------------------------------------------------------------------------------------------------
 

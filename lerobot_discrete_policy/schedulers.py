@@ -2,7 +2,8 @@
 
 `lerobot-train` builds one optimizer and one scheduler before step 0, so both stages' parameters live in it from
 the start. Each param group carries a `"stage"` key (1: VQ-VAE and observation encoders, 2: latent diffusion
-model); this schedule gives a group its learning rate only while its stage trains.
+model); this schedule gives a group its learning rate only while its stage trains. With
+`denoiser_start_step` before `vqvae_steps` the two stages' steps overlap: both kinds of group learn there.
 """
 
 from __future__ import annotations
@@ -26,6 +27,24 @@ def stage_of_step(step: int, training_stage: str, vqvae_steps: int) -> int:
     return 1 if step < vqvae_steps else 2
 
 
+def denoiser_start(vqvae_steps: int, denoiser_start_step: int | None) -> int:
+    """First optimizer step of the latent diffusion model under `training_stage=both`."""
+    return vqvae_steps if denoiser_start_step is None else denoiser_start_step
+
+
+def stage_trains(
+    stage: int, step: int, training_stage: str, vqvae_steps: int, denoiser_start_step: int | None = None
+) -> bool:
+    """Whether the modules of `stage` (1: VQ-VAE and observation encoders, 2: latent diffusion model) train at
+    optimizer step `step`; under `training_stage=both` stage 1 trains before `vqvae_steps`, stage 2 from
+    `denoiser_start(...)` on."""
+    if training_stage != "both":
+        return stage_of_step(step, training_stage, vqvae_steps) == stage
+    if stage == 1:
+        return step < vqvae_steps
+    return step >= denoiser_start(vqvae_steps, denoiser_start_step)
+
+
 @dataclass
 class _StageLambda:
     """LR multiplier of one param group; a plain object so LambdaLR can save and restore it."""
@@ -36,11 +55,13 @@ class _StageLambda:
     num_warmup_steps: int
     num_training_steps: int
     stage1_decay: str = "constant"
+    denoiser_start_step: int | None = None
 
     def __call__(self, step: int) -> float:
-        if stage_of_step(step, self.training_stage, self.vqvae_steps) != self.group_stage:
+        if not stage_trains(self.group_stage, step, self.training_stage, self.vqvae_steps, self.denoiser_start_step):
             return 0.0
-        stage_start = self.vqvae_steps if (self.group_stage == 2 and self.training_stage == "both") else 0
+        stage2_of_both = self.group_stage == 2 and self.training_stage == "both"
+        stage_start = denoiser_start(self.vqvae_steps, self.denoiser_start_step) if stage2_of_both else 0
         local = step - stage_start
         if local < self.num_warmup_steps:
             return float(local + 1) / float(self.num_warmup_steps + 1)
@@ -64,12 +85,15 @@ class DiscreteTwoStageSchedulerConfig(LRSchedulerConfig):
         training_stage: `both`, `vqvae` or `diffusion` (see `DiscreteConfig.training_stage`).
         vqvae_steps: Stage-1 steps when `training_stage=both`.
         stage1_decay: `constant` or `cosine` (decays to 0 by the end of stage 1).
+        denoiser_start_step: First stage-2 step when `training_stage=both`, or None for `vqvae_steps` (see
+            `DiscreteConfig.denoiser_start_step`).
     """
 
     num_warmup_steps: int = 500
     training_stage: str = "both"
     vqvae_steps: int = 20_000
     stage1_decay: str = "constant"
+    denoiser_start_step: int | None = None
 
     def build(self, optimizer: Optimizer, num_training_steps: int) -> LambdaLR:
         if self.stage1_decay not in STAGE1_LR_DECAYS:
@@ -89,6 +113,7 @@ class DiscreteTwoStageSchedulerConfig(LRSchedulerConfig):
                     self.num_warmup_steps,
                     num_training_steps,
                     self.stage1_decay,
+                    self.denoiser_start_step,
                 )
             )
         return LambdaLR(optimizer, lambdas, -1)

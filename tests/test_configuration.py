@@ -65,3 +65,10 @@ def test_cameras_of_different_shapes_need_resize(text_encoder_path):
         DiscretePolicy(cfg)
     cfg.resize_images_to = [32, 32]
     DiscretePolicy(cfg)  # resizing makes them compatible
+
+
+def test_denoiser_start_step_is_checked(text_encoder_path):
+    with pytest.raises(ValueError, match="denoiser_start_step=5 must be in \\[0, vqvae_steps=4\\]"):
+        make_tiny_config(text_encoder_path, ["observation.image"], vqvae_steps=4, denoiser_start_step=5)
+    with pytest.raises(ValueError, match="needs training_stage='both' \\(got 'vqvae'\\)"):
+        make_tiny_config(text_encoder_path, ["observation.image"], training_stage="vqvae", denoiser_start_step=0)

@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import pytest
 import torch
@@ -5,7 +6,6 @@ from safetensors.torch import load_file
 
 from lerobot_discrete_policy import DiscretePolicy
 from lerobot_discrete_policy.checkpoints import save_weights
-from lerobot_discrete_policy.schedulers import DiscreteTwoStageSchedulerConfig
 
 from conftest import TASKS, make_batch, make_tiny_config
 
@@ -41,7 +41,7 @@ def test_action_queue_refills_every_n_action_steps_and_reset_clears_it(text_enco
 def _train_steps(policy, batch, n, after_forward=None):
     """`n` optimizer steps with a fresh optimizer and schedule; `after_forward()` runs between each loss and its step."""
     opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-2)
-    sched = DiscreteTwoStageSchedulerConfig(0, policy.config.training_stage, policy.config.vqvae_steps).build(opt, n)
+    sched = dataclasses.replace(policy.config.get_scheduler_preset(), num_warmup_steps=0).build(opt, n)
     logs = []
     for _ in range(n):
         policy.train()
@@ -101,6 +101,56 @@ def test_separate_denoiser_encoder_starts_as_the_stage_1_encoder_and_trains_in_s
     assert same(read[2][1], frozen)  # the first stage-2 step reads a copy of the trained original
     assert not same(read[3][1], read[2][1]) and not same(read[4][1], read[3][1])  # fine-tuned, never re-copied
     assert same(frozen, snapshot(policy.observation_encoder)) and same(read[2][0], frozen)  # decoder's stays frozen
+
+
+def _snapshot(m: torch.nn.Module) -> dict:
+    return {k: v.clone() for k, v in m.state_dict().items()}
+
+
+def _same(a: dict, b: dict) -> bool:
+    return all(torch.equal(v, b[k]) for k, v in a.items())
+
+
+def test_overlapping_stages_train_the_denoiser_from_its_start_step_and_its_loss_reaches_the_encoder(
+    text_encoder_path,
+):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], vqvae_steps=4, denoiser_start_step=2)
+    policy = DiscretePolicy(cfg)
+    batch = make_batch(cfg, text_encoder_path)
+    denoiser0 = _snapshot(policy.latent_diffusion)
+    logs = _train_steps(policy, batch, 2)
+    assert [log["stage"] for log in logs] == [1, 1] and not any("diffusion_loss" in log for log in logs)
+    assert _same(denoiser0, _snapshot(policy.latent_diffusion))
+    logs = _train_steps(policy, batch, 2)
+    assert [log["stage"] for log in logs] == [1, 1] and all({"l1_loss", "diffusion_loss"} <= set(log) for log in logs)
+    assert not _same(denoiser0, _snapshot(policy.latent_diffusion))
+
+    def grads(start: int | None) -> dict[str, torch.Tensor]:
+        policy.config.denoiser_start_step = start
+        policy.zero_grad()
+        policy.forward(batch)[0].backward()
+        return {n: p.grad.clone() for n, p in policy.named_parameters() if p.grad is not None}
+
+    policy.optim_step.fill_(3)  # an overlapping step, taken twice: with and without the denoiser's loss
+    with_denoiser, vqvae_only = grads(2), grads(None)
+    backbone = [n for n in vqvae_only if n.startswith("observation_encoder.backbones")]
+    assert backbone and any(not torch.allclose(with_denoiser[n], vqvae_only[n]) for n in backbone)
+    # The codes are the denoiser's targets, not something its loss may move.
+    assert all(torch.allclose(with_denoiser[n], g) for n, g in vqvae_only.items() if n.startswith("vqvae."))
+
+
+def test_overlapping_stages_copy_the_separate_denoiser_encoder_at_the_start_step(text_encoder_path):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], vqvae_steps=4, denoiser_start_step=2,
+                           separate_denoiser_encoder=True)
+    policy = DiscretePolicy(cfg)
+    own, batch, read = policy.denoiser_observation_encoder, make_batch(cfg, text_encoder_path), []
+    untouched = _snapshot(own)  # read[i]: (stage-1 encoder, denoiser's encoder) as step i's loss saw them
+    _train_steps(policy, batch, 4, after_forward=lambda: read.append((_snapshot(policy.observation_encoder),
+                                                                      _snapshot(own))))
+    assert _same(read[1][1], untouched) and not _same(read[1][0], untouched)
+    assert _same(read[2][1], read[2][0])  # copied as the denoiser starts
+    assert not _same(read[3][0], read[2][0]) and not _same(read[3][1], read[2][1])  # then each trains on its own
+    assert not _same(read[3][0], read[3][1])
 
 
 def test_denoiser_encoder_learning_rate_can_be_set_apart_from_stage_1s(text_encoder_path):

@@ -2,7 +2,7 @@ import pytest
 import torch
 
 from lerobot_discrete_policy.configuration_discrete import DiscreteConfig
-from lerobot_discrete_policy.schedulers import DiscreteTwoStageSchedulerConfig, stage_of_step
+from lerobot_discrete_policy.schedulers import DiscreteTwoStageSchedulerConfig, stage_of_step, stage_trains
 
 
 def _optimizer():
@@ -27,6 +27,20 @@ def test_each_group_learns_only_in_its_stage():
     assert all(lr1 == 0 and lr2 > 0 for lr1, lr2 in lrs[4:-1])
     assert lrs[0][0] < lrs[2][0] == lrs[3][0] == 1.0  # warm-up then constant in stage 1
     assert lrs[4][1] < lrs[6][1] and lrs[6][1] > lrs[9][1]  # warm-up then cosine decay in stage 2
+
+
+def test_overlapping_stages_give_both_groups_a_learning_rate_between_the_denoisers_start_and_stage_1s_end():
+    cfg = DiscreteTwoStageSchedulerConfig(num_warmup_steps=2, training_stage="both", vqvae_steps=6,
+                                          denoiser_start_step=3)
+    lrs = _lrs(cfg, 10)
+    assert all(lr1 > 0 and lr2 == 0 for lr1, lr2 in lrs[:3])
+    assert all(lr1 > 0 and lr2 > 0 for lr1, lr2 in lrs[3:6])
+    assert all(lr1 == 0 and lr2 > 0 for lr1, lr2 in lrs[6:-1])
+    # Stage 2's warm-up and cosine run from its own start: the sequential schedule's, shifted 3 steps earlier.
+    sequential = _lrs(DiscreteTwoStageSchedulerConfig(num_warmup_steps=2, training_stage="both", vqvae_steps=3), 10)
+    assert [lr2 for _, lr2 in lrs] == [lr2 for _, lr2 in sequential]
+    assert [stage_trains(2, s, "both", 6, 3) for s in (2, 3, 9)] == [False, True, True]
+    assert [stage_trains(1, s, "both", 6, 3) for s in (2, 5, 6)] == [True, True, False]
 
 
 def test_single_stage_runs():
