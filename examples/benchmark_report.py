@@ -88,6 +88,10 @@ PEER_NOTES = {
     "discrete:x0_s1twothirds_flat_sep_ema": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.denoiser_ema=true`: "
                                             "predicts with an EMA of the stage-2 weights (Diffusion Policy's "
                                             "warm-up decay, power 0.75), not the last step's",
+    "discrete:x0_s1all_flat_joint500": "as `discrete:x0_s1twothirds_flat` with `--policy.vqvae_steps=1500 "
+                                       "--policy.denoiser_start_step=500`: stage 1 trains to the end and the "
+                                       "denoiser from step 500 beside it, its loss training the shared observation "
+                                       "encoder too (overlapping stages, not in the paper)",
     "diffusion": "no language input",
     "act": "no language input",
     "act:lr1e4": "no language input; `--policy.optimizer_lr=1e-4 --policy.optimizer_lr_backbone=1e-4` instead of "
@@ -135,7 +139,8 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep_lr1e3": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_lr1e3_enc3e4": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_cb128": "discrete:x0_s1twothirds_flat_sep",
-                 "discrete:x0_s1twothirds_flat_sep_cb64": "discrete:x0_s1twothirds_flat_sep"}
+                 "discrete:x0_s1twothirds_flat_sep_cb64": "discrete:x0_s1twothirds_flat_sep",
+                 "discrete:x0_s1all_flat_joint500": "discrete:x0_s1twothirds_flat"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
@@ -662,8 +667,8 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
 
 def goal_marker_table(rows: list[dict], success_rows: list[dict]) -> str:
     """Per task, the pixels MetaWorld's goal marker covers in Tier V's cameras (examples/goal_pixels.py) beside the
-    Tier V success of the best peer and of our best policy (by mean success over their seeds), on the Tier V runs
-    whose set holds every measured task."""
+    Tier V success of the best peer (by mean success over its seeds) and of `HEADLINE["V"]` (the headline's ours,
+    at its largest budget run), on the Tier V runs whose set holds every measured task."""
     if not rows:
         return ("Not measured yet: `python examples/goal_pixels.py --tasks mt10 --image_sizes 48,96 "
                 "--out examples/results/goal_pixels.jsonl`.\n")
@@ -675,10 +680,12 @@ def goal_marker_table(rows: list[dict], success_rows: list[dict]) -> str:
     for r in tier_v:
         runs[(r["policy"], r["steps"])].append(r)
     best = {}
-    for peer in (True, False):
-        means = {k: statistics.mean(r["mean_success"] for r in v) for k, v in runs.items() if is_peer(k[0]) == peer}
-        if means:
-            best[peer] = max(means, key=means.get)
+    peer_means = {k: statistics.mean(r["mean_success"] for r in v) for k, v in runs.items() if is_peer(k[0])}
+    if peer_means:
+        best[True] = max(peer_means, key=peer_means.get)
+    ours = [k for k in runs if k[0] == HEADLINE["V"]]
+    if ours:
+        best[False] = max(ours, key=lambda k: k[1])
     header = ["task", *(f"goal px at {n}x{n} (corner2 / corner3)" for n in sizes),
               *(f"Tier V success % `{best[p][0]}` ({best[p][1]} steps)" for p in (True, False) if p in best)]
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]

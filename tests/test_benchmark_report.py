@@ -412,7 +412,7 @@ def test_error_table_puts_each_tasks_errors_beside_the_success_of_the_same_runs(
     assert "Not measured yet" in error_table([], success)
 
 
-def test_goal_marker_table_puts_the_markers_pixels_beside_the_best_peers_and_our_best_tier_v_success():
+def test_goal_marker_table_puts_the_markers_pixels_beside_the_best_peers_and_the_headlines_tier_v_success():
     def px(c2, c3):
         return {"corner2": {"mean": c2, "min": 0, "max": 3}, "corner3": {"mean": c3, "min": 0, "max": 3}}
 
@@ -421,10 +421,11 @@ def test_goal_marker_table_puts_the_markers_pixels_beside_the_best_peers_and_our
                 for t, n, p in (("reach-v3", 48, px(1.6, 1.4)), ("reach-v3", 96, px(6.4, 5.0)),
                                 ("push-v3", 48, None), ("push-v3", 96, None))]
     tier_v = [{**_row(policy, seed, a, b), "tier": "V"} for policy, seed, a, b in
-              (("act", 1, 40, 100), ("act", 2, 20, 100), ("diffusion", 1, 90, 0), ("discrete:x0", 1, 10, 80))]
+              (("act", 1, 40, 100), ("act", 2, 20, 100), ("diffusion", 1, 90, 0), (HEADLINE["V"], 1, 10, 80),
+               ("discrete:x0", 1, 100, 100))]  # ours is the headline's, not a variant with a higher mean
     md = goal_marker_table(measured, [*tier_v, _row("act", 1, 100, 100)])  # the Tier S row is not Tier V's
     assert ("| task | goal px at 48x48 (corner2 / corner3) | goal px at 96x96 (corner2 / corner3) | "
-            "Tier V success % `act` (10 steps) | Tier V success % `discrete:x0` (10 steps) |") in md
+            f"Tier V success % `act` (10 steps) | Tier V success % `{HEADLINE['V']}` (10 steps) |") in md
     assert "| reach-v3 | 1.6 / 1.4 | 6.4 / 5.0 | 30 | 10 |" in md  # act beats diffusion on the mean (65 vs 45)
     assert "| push-v3 | no goal site | no goal site | 100 | 80 |" in md
     assert "Not measured yet" in goal_marker_table([], tier_v)
