@@ -115,8 +115,8 @@ README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->
 ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 # Ours in the headline table, per tier (the nested-set tables and plot are Tier S): the variant with the best record
 # on that tier in the variant table (not ahead of its base on every set; a variant that is only level with it on the
-# same seeds, like Tier V's `_enclr1e4`, or ahead by less than two standard errors on its one set, like Tier V's
-# `_cb128`, does not replace it). Tier S: half of the short CPU budgets in stage 1, the
+# same seeds, like Tier V's `_enclr1e4` and `_cb128` (47.0 over 3 seeds, 42.6 over 5 like its base), does not
+# replace it). Tier S: half of the short CPU budgets in stage 1, the
 # denoiser's own copy of the stage-1 encoder and stage-1 learning rate 1e-3 (ahead of 3e-4 on every Tier S set both
 # ran on, as ACT was re-tuned to its best of 1e-5..1e-3; on Tier V's cameras 1e-3 was behind); Tier V: the same
 # copy, two thirds in stage 1 and the cameras' whole feature maps. Each was picked on the same evaluation episodes
