@@ -178,6 +178,13 @@ def _load(path: Path | None) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
+def runs_at_once(runs: list[dict]) -> str:
+    """How each seed's run shared the 2 cores, in the `seeds` column's order: `3x1` = 3 runs in parallel with 1
+    torch thread each. Why: `train s` of a run that shared the CPU with two others is not a speed of its policy."""
+    cells = [f"{r['jobs']}x{r['threads']}" for r in runs]
+    return cells[0] if len(set(cells)) == 1 else ",".join(cells)
+
+
 def success_tables(rows: list[dict]) -> tuple[str, dict]:
     """Markdown per (tier, task set, training steps), rows = policies; and
     {(tier, tasks, steps): {policy: (mean, sd over seeds or None for one seed, n)}}. A set trained at two budgets
@@ -193,7 +200,8 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
         out.append(f"### Tier {tier}: `{tasks}` ({len(task_names)} tasks, {steps} steps)\n")
         out.append(f"{steps} steps at batch {any_row['batch_size']}, {any_row['eval_episodes_per_task']} "
                    f"episodes per task (eval seed 1000), success in %.\n")
-        header = ["policy", *map(_short, task_names), "mean", "spread (sd over seeds)", "seeds", "train s", "eval s", "note"]
+        header = ["policy", *map(_short, task_names), "mean", "spread (sd over seeds)", "seeds", "train s", "eval s",
+                  "runs x threads", "note"]
         out.append("| " + " | ".join(header) + " |")
         out.append("|" + "---|" * len(header))
         key = (tier, tasks, steps)
@@ -211,7 +219,7 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
                          f"{runs[0]['perplexity']}, stage-1 L1 {runs[0]['stage1_l1']}")
             cells = [f"`{policy}`", *(f"{v:.0f}" for v in per_task), f"**{statistics.mean(means):.1f}**", spread,
                      ",".join(str(r["seed"]) for r in runs), f"{statistics.mean(r['train_s'] for r in runs):.0f}",
-                     f"{statistics.mean(r['eval_s'] for r in runs):.0f}", note]
+                     f"{statistics.mean(r['eval_s'] for r in runs):.0f}", runs_at_once(runs), note]
             out.append("| " + " | ".join(cells) + " |")
         if any(is_peer(p) for p in summary[key]):
             out.append("")
@@ -1229,7 +1237,8 @@ the harness command named next to it); do not edit by hand.
   `--env.cameras=[]`, state only; Tier V the same two cameras at the same size), 10 episodes per task, env seeds from
   1000, episodes of 200 steps (the slowest expert demo: 138).
 - Wall times (`train s`, `eval s`) are those of runs that shared the 2 cores with other runs and analysis jobs:
-  compare them loosely; the speed table below is measured with nothing else running.
+  compare them loosely, and only between rows with the same `runs x threads` (3x1: three runs in parallel with one
+  torch thread each); the speed table below is measured with nothing else running.
 - Harness: `python examples/benchmark_success.py --tasks <set> --seeds 1,2,3 --steps N --out DIR` (one command per
   table; re-running skips finished runs).
 

@@ -42,12 +42,19 @@ def test_success_table_means_spread_and_gap():
     assert (mean, n) == (60.0, 2) and round(spread, 1) == 14.1  # sd of (70, 50)
     assert summary[("S", "reach-v3,push-v3", 10)]["act"] == (40.0, None, 1)
     assert "| `act` | 50 | 30 | **40.0** | n/a (1 seed) | 1 |" in md
-    assert "| `discrete` | 70 | 50 | **60.0** | 14.1 | 1,2 |" in md
+    assert "| `discrete` | 70 | 50 | **60.0** | 14.1 | 1,2 | 1 | 2 | 2x1 |" in md
     assert "`discrete` minus the best peer (`act`): **+20.0 points** (meets the +10-point target on 2 seeds, fewer than the protocol's 3)." in md
     gaps = missing(rows, [])
     assert any("3 training seeds" in g and "discrete on Tier S reach-v3,push-v3" in g for g in gaps)
     assert any("Tier S MT10" in g for g in gaps) and any("speed table" in g for g in gaps)
     assert any("Tier V (vision) MT10" in g for g in gaps)
+
+
+def test_success_table_says_how_each_seed_shared_the_cpu():
+    rows = [_row("discrete", 1, 80, 60), {**_row("discrete", 2, 60, 40), "jobs": 3}, _row("act", 1, 50, 30)]
+    md, _ = success_tables(rows)
+    assert "| `discrete` | 70 | 50 | **60.0** | 14.1 | 1,2 | 1 | 2 | 2x1,3x1 |" in md
+    assert "| seeds | train s | eval s | runs x threads | note |" in md
 
 
 def test_speed_ratios_are_computed_from_the_rows():
