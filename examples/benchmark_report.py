@@ -180,9 +180,16 @@ def _load(path: Path | None) -> list[dict]:
 
 def runs_at_once(runs: list[dict]) -> str:
     """How each seed's run shared the 2 cores, in the `seeds` column's order: `3x1` = 3 runs in parallel with 1
-    torch thread each. Why: `train s` of a run that shared the CPU with two others is not a speed of its policy."""
-    cells = [f"{r['jobs']}x{r['threads']}" for r in runs]
+    torch thread each. Why: `train s` of a run that shared the CPU with two others is not a speed of its policy.
+    The count is `runs_seen` (lerobot runs the harness saw live at once) where a row has it, else its `--jobs`."""
+    cells = [f"{parallel_runs(r)}x{r['threads']}" for r in runs]
     return cells[0] if len(set(cells)) == 1 else ",".join(cells)
+
+
+def parallel_runs(row: dict) -> int:
+    """Runs that shared the CPU with this one (itself included): measured `runs_seen`, or the harness's `--jobs` in
+    rows from before it was measured (those miss any other harness running beside them)."""
+    return row.get("runs_seen") or row["jobs"]
 
 
 def success_tables(rows: list[dict]) -> tuple[str, dict]:
@@ -234,7 +241,7 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
         out.append("Commands (one run each; `{seed}` and the dataset root as in the rows' JSON lines):\n")
         for policy, runs in sorted(policies.items()):
             out.append(f"- `{policy}`: `{runs[0]['train_cmd']}` then `{runs[0]['eval_cmd']}` "
-                       f"({runs[0]['date']}, {runs[0]['machine']}, commit {runs[0]['commit']}, {runs[0]['jobs']} "
+                       f"({runs[0]['date']}, {runs[0]['machine']}, commit {runs[0]['commit']}, {parallel_runs(runs[0])} "
                        f"runs in parallel with {runs[0]['threads']} torch thread each"
                        + (f", load average {runs[0]['load_avg_15min']} over training's last 15 min"
                           if "load_avg_15min" in runs[0] else "") + ")")
@@ -1238,7 +1245,9 @@ the harness command named next to it); do not edit by hand.
   1000, episodes of 200 steps (the slowest expert demo: 138).
 - Wall times (`train s`, `eval s`) are those of runs that shared the 2 cores with other runs and analysis jobs:
   compare them loosely, and only between rows with the same `runs x threads` (3x1: three runs in parallel with one
-  torch thread each); the speed table below is measured with nothing else running.
+  torch thread each; counted from the lerobot runs live on the machine, or in rows older than that count the
+  harness's `--jobs`, which misses a second harness beside it); the speed table below is measured with nothing else
+  running.
 - Harness: `python examples/benchmark_success.py --tasks <set> --seeds 1,2,3 --steps N --out DIR` (one command per
   table; re-running skips finished runs).
 

@@ -149,15 +149,38 @@ def run_env(threads: int) -> dict[str, str]:
     return {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
 
 
-def run_logged(cmd: list[str], log: Path, env: dict) -> float:
+def lerobot_runs_live(proc_root: Path = Path("/proc")) -> int:
+    """How many `lerobot-train` / `lerobot-eval` processes run on this machine now, whoever started them: what a run's
+    wall time shares the CPU with, which the harness's own `--jobs` does not know (two harnesses side by side).
+    0 where there is no /proc."""
+    live = 0
+    for cmdline in proc_root.glob("[0-9]*/cmdline"):
+        try:  # a console script runs as `python <path>/lerobot-train ...`, a direct exec as `lerobot-train ...`
+            argv = cmdline.read_bytes().split(b"\0")[:2]
+        except OSError:  # it ended while we looked
+            continue
+        live += any(Path(a.decode(errors="replace")).name in ("lerobot-train", "lerobot-eval") for a in argv)
+    return live
+
+
+def run_logged(cmd: list[str], log: Path, env: dict, poll_s: float = 30.0) -> tuple[float, int]:
+    """Runs `cmd` with its output in `log`. Returns (wall seconds, the most lerobot runs seen live at once while it ran,
+    itself included: `lerobot_runs_live` 2 s after the start, then every `poll_s`)."""
     start = time.perf_counter()
+    most, wait = 0, min(2.0, poll_s)
     with open(log, "w") as f:
         f.write(shlex.join(cmd) + "\n")
         f.flush()
-        proc = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, env=env)
+        proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=env)
+        while True:
+            try:
+                proc.wait(timeout=wait)
+                break
+            except subprocess.TimeoutExpired:
+                most, wait = max(most, lerobot_runs_live()), poll_s
     if proc.returncode != 0:
         raise RuntimeError(f"exit {proc.returncode}: {shlex.join(cmd)} (log: {log})")
-    return time.perf_counter() - start
+    return time.perf_counter() - start, most
 
 
 def per_task_success(eval_info: dict, tasks: str) -> dict[str, float]:
@@ -230,15 +253,17 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
         done_marker.unlink(missing_ok=True)
         shutil.rmtree(train_dir, ignore_errors=True)
         shutil.rmtree(eval_dir, ignore_errors=True)
-        train_s = run_logged(train_cmd, run_dir / "train.log", env)
-        trained = {"train_cmd": shlex.join(train_cmd), "train_s": round(train_s, 1), "commit": commit}
+        train_s, train_runs = run_logged(train_cmd, run_dir / "train.log", env)
+        trained = {"train_cmd": shlex.join(train_cmd), "train_s": round(train_s, 1), "commit": commit,
+                   "runs_seen": train_runs}
         done_marker.with_suffix(".tmp").write_text(json.dumps(trained))
         done_marker.with_suffix(".tmp").replace(done_marker)
     else:
         print(f"{name} seed {seed} on {tasks}: training finished earlier ({done_marker}), evaluating it", flush=True)
         shutil.rmtree(eval_dir, ignore_errors=True)
     load = os.getloadavg()[2]  # other work on the machine (e.g. other harnesses) slows the wall times
-    eval_s = run_logged(eval_cmd, run_dir / "eval.log", env)
+    eval_s, eval_runs = run_logged(eval_cmd, run_dir / "eval.log", env)
+    runs_seen = max(trained.get("runs_seen", 0), eval_runs)
     per_task = per_task_success(json.loads((eval_dir / "eval_info.json").read_text()), tasks)
     return {
         "tier": args.tier, "tasks": tasks, "n_tasks": len(resolve_tasks(tasks)), "policy": name, "seed": seed,
@@ -247,6 +272,7 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
         "per_task_success": per_task, "mean_success": sum(per_task.values()) / len(per_task),
         **(codebook_stats(run_dir) if policy == "discrete" else {}),
         "train_s": trained["train_s"], "eval_s": round(eval_s, 1), "threads": args.threads, "jobs": args.jobs,
+        **({"runs_seen": runs_seen} if runs_seen else {}),  # measured; `jobs` is only this harness's flag
         "train_cmd": shlex.join(train_cmd), "eval_cmd": shlex.join(eval_cmd),
         "date": utc_stamp(),
         "machine": machine(),

@@ -54,6 +54,10 @@ def test_success_table_says_how_each_seed_shared_the_cpu():
     rows = [_row("discrete", 1, 80, 60), {**_row("discrete", 2, 60, 40), "jobs": 3}, _row("act", 1, 50, 30)]
     md, _ = success_tables(rows)
     assert "| `discrete` | 70 | 50 | **60.0** | 14.1 | 1,2 | 1 | 2 | 2x1,3x1 |" in md
+    # A measured count (two harnesses of --jobs 1 side by side) wins over the harness's own flag.
+    rows[2] = {**rows[2], "jobs": 1, "runs_seen": 2}
+    md, _ = success_tables(rows)
+    assert "| `act` | 50 | 30 | **40.0** | n/a (1 seed) | 1 | 1 | 2 | 2x1 |" in md and ", 2 runs in parallel" in md
     assert "| seeds | train s | eval s | runs x threads | note |" in md
 
 

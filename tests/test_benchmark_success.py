@@ -46,13 +46,13 @@ def test_a_run_whose_evaluation_failed_is_evaluated_again_without_training_again
         out = Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
         if cmd[0] == "lerobot-train":
             (out / "checkpoints" / "last" / "pretrained_model").mkdir(parents=True)
-            return 12.0
+            return 12.0, 1
         if calls.count("lerobot-eval") == 1:
             raise RuntimeError("exit 1: no OpenGL context")
         out.mkdir(parents=True)
         (out / "eval_info.json").write_text(json.dumps({"per_task": [
             {"task_group": "reach-v3", "task_id": 0, "metrics": {"successes": [True, False]}}]}))
-        return 3.0
+        return 3.0, 2
 
     monkeypatch.setattr(benchmark_success, "run_logged", fake_run_logged)
     args = argparse.Namespace(out=tmp_path, steps=30, tier="S", image_size=64, batch_size=8, eval_episodes=2,
@@ -62,6 +62,7 @@ def test_a_run_whose_evaluation_failed_is_evaluated_again_without_training_again
     row = benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), [], "act")
     assert calls == ["lerobot-train", "lerobot-eval", "lerobot-eval"]
     assert row["train_s"] == 12.0 and row["eval_s"] == 3.0 and row["mean_success"] == 50.0
+    assert row["runs_seen"] == 2  # the most of training's and evaluation's counts
     benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), ["--policy.chunk_size=8"], "act")
     assert calls[-2:] == ["lerobot-train", "lerobot-eval"]  # other flags: trained anew
 
@@ -71,12 +72,12 @@ def test_a_set_run_at_two_budgets_keeps_both_runs_and_rescoring_reads_each_rows_
         out = Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
         if cmd[0] == "lerobot-train":
             (out / "checkpoints" / "last" / "pretrained_model").mkdir(parents=True)
-            return 12.0
+            return 12.0, 1
         longer = "/60steps/" in next(a for a in cmd if a.startswith("--policy.path="))
         out.mkdir(parents=True)
         (out / "eval_info.json").write_text(json.dumps({"per_task": [
             {"task_group": "reach-v3", "task_id": 0, "metrics": {"successes": [True, longer]}}]}))
-        return 3.0
+        return 3.0, 2
 
     monkeypatch.setattr(benchmark_success, "run_logged", fake_run_logged)
     rows = []
@@ -106,6 +107,22 @@ def test_a_set_run_at_two_budgets_keeps_both_runs_and_rescoring_reads_each_rows_
     after = [json.loads(line) for line in results.read_text().splitlines()]
     assert [r["mean_success"] for r in after] == [50.0, 100.0, 0.0, 50.0]
     assert "reach-v3 act seed 3 30 steps" in capsys.readouterr().out  # its folder holds another run: left as it was
+
+
+def test_the_harness_counts_the_lerobot_runs_that_share_the_cpu(tmp_path):
+    # A fake /proc: a console-script run, a direct exec, something else, and a process that ended mid-scan.
+    for pid, argv in (("11", [sys.executable, "/venv/bin/lerobot-train", "--steps=3"]),
+                      ("12", ["lerobot-eval", "--seed=1"]), ("13", ["python", "train.py", "lerobot-train"]),
+                      ("14", ["bash"])):
+        (tmp_path / pid).mkdir()
+        (tmp_path / pid / "cmdline").write_bytes(b"\0".join(a.encode() for a in argv) + b"\0")
+    (tmp_path / "15" / "cmdline").mkdir(parents=True)  # unreadable, as when a process ends while it is read
+    assert benchmark_success.lerobot_runs_live(tmp_path) == 2
+    # The real /proc, through run_logged: a process named lerobot-train sees at least itself.
+    fake = tmp_path / "lerobot-train"
+    fake.write_text("import time; time.sleep(1.5)\n")
+    seconds, most = benchmark_success.run_logged([sys.executable, str(fake)], tmp_path / "log", {}, poll_s=0.5)
+    assert seconds >= 1.5 and most >= 1
 
 
 def test_chunk_l1_leaves_the_padded_steps_out():
