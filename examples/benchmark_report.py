@@ -241,7 +241,8 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
         out.append("Commands (one run each; `{seed}` and the dataset root as in the rows' JSON lines):\n")
         for policy, runs in sorted(policies.items()):
             out.append(f"- `{policy}`: `{runs[0]['train_cmd']}` then `{runs[0]['eval_cmd']}` "
-                       f"({runs[0]['date']}, {runs[0]['machine']}, commit {runs[0]['commit']}, {parallel_runs(runs[0])} "
+                       f"({runs[0]['date']}, {runs[0]['machine']}, commit {runs[0]['commit']}, "
+                       f"{parallel_runs(runs[0])} "
                        f"runs in parallel with {runs[0]['threads']} torch thread each"
                        + (f", load average {runs[0]['load_avg_15min']} over training's last 15 min"
                           if "load_avg_15min" in runs[0] else "") + ")")
