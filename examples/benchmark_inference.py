@@ -76,13 +76,14 @@ def main() -> None:
             cmd, eval_dir = setting_eval_cmd(row["eval_cmd"], name, shlex.split(flags))
             if eval_dir.exists():  # an interrupted evaluation: lerobot-eval would refuse the folder
                 shutil.rmtree(eval_dir)
-            eval_s = run_logged(cmd, run_dir / f"eval_{name}.log", env)
+            eval_s, runs_seen = run_logged(cmd, run_dir / f"eval_{name}.log", env)
             per_task = per_task_success(json.loads((eval_dir / "eval_info.json").read_text()), row["tasks"])
             line = {
                 "tier": row["tier"], "tasks": row["tasks"], "steps": row["steps"], "policy": row["policy"],
                 "seed": row["seed"], "setting": name, "flags": flags, "per_task_success": per_task,
                 "mean_success": sum(per_task.values()) / len(per_task), "recorded_mean_success": row["mean_success"],
-                "eval_s": round(eval_s, 1), "threads": args.threads, "eval_cmd": shlex.join(cmd),
+                "eval_s": round(eval_s, 1), "threads": args.threads, "runs_seen": runs_seen,
+                "eval_cmd": shlex.join(cmd),
                 "date": utc_stamp(),
                 "machine": machine(),
                 "commit": commit, "load_avg_15min": round(os.getloadavg()[2], 2),

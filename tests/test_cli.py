@@ -197,6 +197,7 @@ def test_state_only_train_then_lerobot_eval_without_cameras(tmp_path, text_encod
          "--tasks=reach-v3,drawer-close-v3", "--steps=3", "--setting=amp=--policy.use_amp=true", f"--out={settings}"])
     measured = json.loads(settings.read_text())
     assert measured["setting"] == "amp" and set(measured["per_task_success"]) == {"reach-v3", "drawer-close-v3"}
+    assert measured["runs_seen"] >= 1  # its own lerobot-eval, seen live while it ran
     assert measured["eval_cmd"] == shlex.join([*cmd[:-1], f"--output_dir={run_dir / 'eval_amp'}",
                                                "--policy.use_amp=true"])
     assert json.loads((run_dir / "eval_amp" / "eval_info.json").read_text())["overall"]["n_episodes"] == 4
