@@ -172,12 +172,17 @@ def run_logged(cmd: list[str], log: Path, env: dict, poll_s: float = 30.0) -> tu
         f.write(shlex.join(cmd) + "\n")
         f.flush()
         proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=env)
-        while True:
-            try:
-                proc.wait(timeout=wait)
-                break
-            except subprocess.TimeoutExpired:
-                most, wait = max(most, lerobot_runs_live()), poll_s
+        try:
+            while True:
+                try:
+                    proc.wait(timeout=wait)
+                    break
+                except subprocess.TimeoutExpired:
+                    most, wait = max(most, lerobot_runs_live()), poll_s
+        except BaseException:  # e.g. Ctrl-C: stop the run with the harness, as subprocess.run did
+            proc.kill()
+            proc.wait()
+            raise
     if proc.returncode != 0:
         raise RuntimeError(f"exit {proc.returncode}: {shlex.join(cmd)} (log: {log})")
     return time.perf_counter() - start, most
