@@ -19,11 +19,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.configs.types import PolicyFeature
 from lerobot.envs.configs import EnvConfig
-from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
-from .rendering import CameraRig
+from .rendering import CameraRig, camera_env_features, vector_envs
 
 # gym-aloha's task name (what LeRobot's `--env.type=aloha` passes a policy as its task) -> instruction.
 INSTRUCTIONS = {
@@ -210,15 +209,9 @@ class AlohaCamerasEnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
-        self.features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(14,))}
-        self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE}
-        for cam in self.cameras:
-            key = f"pixels/{cam}"
-            self.features[key] = PolicyFeature(
-                type=FeatureType.VISUAL, shape=(self.observation_height, self.observation_width, 3)
-            )
-            self.features_map[key] = f"{OBS_IMAGES}.{cam}"
-        self.features["agent_pos"] = PolicyFeature(type=FeatureType.STATE, shape=(14,))
+        self.features, self.features_map = camera_env_features(
+            14, 14, self.cameras, (self.observation_height, self.observation_width)
+        )
 
     @property
     def gym_kwargs(self) -> dict:
@@ -234,11 +227,4 @@ class AlohaCamerasEnvConfig(EnvConfig):
         if not self.task:
             raise ValueError("--env.task is required: a comma list of gym-aloha tasks (transfer_cube, insertion).")
         tasks = [resolve_task(t.strip()) for t in self.task.split(",") if t.strip()]
-        vec = gym.vector.AsyncVectorEnv if use_async_envs and n_envs > 1 else gym.vector.SyncVectorEnv
-        extra = {"context": "forkserver"} if vec is gym.vector.AsyncVectorEnv else {}
-        return {
-            "aloha": {
-                tid: vec([lambda t=task: AlohaCamerasEnv(t, **self.gym_kwargs) for _ in range(n_envs)], **extra)
-                for tid, task in enumerate(tasks)
-            }
-        }
+        return {"aloha": vector_envs(lambda t: AlohaCamerasEnv(t, **self.gym_kwargs), tasks, n_envs, use_async_envs)}

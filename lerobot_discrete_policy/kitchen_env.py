@@ -22,11 +22,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.configs.types import PolicyFeature
 from lerobot.envs.configs import EnvConfig
-from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
-from .rendering import CameraRig
+from .rendering import CameraRig, camera_env_features, vector_envs
 
 # gymnasium-robotics' sub-task name -> instruction: the sub-tasks with a scripted expert (kitchen_demos). The
 # microwave expert's grasp slips (the door stops at ~-0.35 rad of the -0.45 needed), so it is not in the defaults.
@@ -204,13 +203,9 @@ class FrankaKitchenEnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
-        self.features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(ACTION_DIM,))}
-        self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE}
-        for cam in self.cameras:
-            key = f"pixels/{cam}"
-            self.features[key] = PolicyFeature(type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3))
-            self.features_map[key] = f"{OBS_IMAGES}.{cam}"
-        self.features["agent_pos"] = PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,))
+        self.features, self.features_map = camera_env_features(
+            ACTION_DIM, STATE_DIM, self.cameras, (self.image_size,) * 2
+        )
 
     @property
     def gym_kwargs(self) -> dict:
@@ -226,11 +221,5 @@ class FrankaKitchenEnvConfig(EnvConfig):
         if not self.task:
             raise ValueError(f"--env.task is required: a comma list of {sorted(INSTRUCTIONS)}.")
         tasks = [resolve_task(t) for t in self.task.split(",") if t.strip()]
-        vec = gym.vector.AsyncVectorEnv if use_async_envs and n_envs > 1 else gym.vector.SyncVectorEnv
-        extra = {"context": "forkserver"} if vec is gym.vector.AsyncVectorEnv else {}
-        return {
-            "kitchen": {
-                tid: vec([lambda t=task: FrankaKitchenCamerasEnv(t, **self.gym_kwargs) for _ in range(n_envs)], **extra)
-                for tid, task in enumerate(tasks)
-            }
-        }
+        return {"kitchen": vector_envs(lambda t: FrankaKitchenCamerasEnv(t, **self.gym_kwargs), tasks, n_envs,
+                                       use_async_envs)}

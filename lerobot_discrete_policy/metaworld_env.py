@@ -21,9 +21,9 @@ import numpy as np
 from gymnasium import spaces
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+from lerobot.utils.constants import OBS_ENV_STATE
 
-from .rendering import CameraRig
+from .rendering import CameraRig, camera_env_features, vector_envs
 
 # Camera `corner2` as lerobot's MetaWorld env sets it up: moved, and its frames flipped on both axes.
 CORNER2_POS = (0.75, 0.075, 0.7)
@@ -188,13 +188,8 @@ class MetaworldCamerasEnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
-        self.features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,))}
-        self.features_map = {ACTION: ACTION, "agent_pos": OBS_STATE}
-        for cam in self.cameras:
-            key = f"pixels/{cam}"
-            self.features[key] = PolicyFeature(type=FeatureType.VISUAL, shape=(self.image_size, self.image_size, 3))
-            self.features_map[key] = f"{OBS_IMAGES}.{cam}"
-        self.features["agent_pos"] = PolicyFeature(type=FeatureType.STATE, shape=(39 if self.full_state else 4,))
+        state_dim = 39 if self.full_state else 4
+        self.features, self.features_map = camera_env_features(4, state_dim, self.cameras, (self.image_size,) * 2)
         if self.environment_state:
             self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(39,))
             self.features_map["environment_state"] = OBS_ENV_STATE
@@ -215,15 +210,7 @@ class MetaworldCamerasEnvConfig(EnvConfig):
 
         if not self.task:
             raise ValueError("--env.task is required: a comma list of MetaWorld -v3 tasks or groups.")
-        async_ = use_async_envs and n_envs > 1
-        out: dict[str, dict[int, gym.vector.VectorEnv]] = {}
-        for group, tasks in resolve_groups(self.task).items():
-            out[group] = {}
-            for tid, task in enumerate(tasks):
-                fns = [lambda t=task: MetaworldCamerasEnv(t, **self.gym_kwargs) for _ in range(n_envs)]
-                if async_:
-                    out[group][tid] = gym.vector.AsyncVectorEnv(fns, context="forkserver")
-                else:
-                    out[group][tid] = gym.vector.SyncVectorEnv(fns)
-        return out
-
+        return {
+            group: vector_envs(lambda t: MetaworldCamerasEnv(t, **self.gym_kwargs), tasks, n_envs, use_async_envs)
+            for group, tasks in resolve_groups(self.task).items()
+        }

@@ -1,8 +1,14 @@
-"""Fixed-camera rendering shared by the plugin's envs: fast software OpenGL, one context per env."""
+"""What the plugin's camera envs share: fixed-camera rendering (fast software OpenGL, one context per env), the
+LeRobot features of their observations, and their vector envs for `lerobot-eval`."""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+
+import gymnasium as gym
 import numpy as np
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
 
 class CameraRig:
@@ -32,3 +38,32 @@ class CameraRig:
 
     def close(self) -> None:
         self._renderer.close()
+
+
+def camera_env_features(
+    action_dim: int, state_dim: int, cameras: Sequence[str], image_shape: tuple[int, int]
+) -> tuple[dict[str, PolicyFeature], dict[str, str]]:
+    """An `EnvConfig`'s `features` and `features_map` for an env that observes `{"pixels": {camera: (H, W, 3)},
+    "agent_pos": (state_dim,)}` and takes `(action_dim,)` actions; `image_shape` is (H, W)."""
+    features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(action_dim,))}
+    features_map = {ACTION: ACTION, "agent_pos": OBS_STATE}
+    for cam in cameras:
+        key = f"pixels/{cam}"
+        features[key] = PolicyFeature(type=FeatureType.VISUAL, shape=(*image_shape, 3))
+        features_map[key] = f"{OBS_IMAGES}.{cam}"
+    features["agent_pos"] = PolicyFeature(type=FeatureType.STATE, shape=(state_dim,))
+    return features, features_map
+
+
+def vector_envs(
+    make_env: Callable[[str], gym.Env], tasks: Sequence[str], n_envs: int, use_async_envs: bool
+) -> dict[int, gym.vector.VectorEnv]:
+    """`{task id: n_envs copies of make_env(task)}`, the per-group value `EnvConfig.create_envs` returns. Async
+    workers start by forkserver: each builds its own simulator and EGL context, none inherits the parent's."""
+    if use_async_envs and n_envs > 1:
+        return {
+            tid: gym.vector.AsyncVectorEnv([lambda t=task: make_env(t) for _ in range(n_envs)], context="forkserver")
+            for tid, task in enumerate(tasks)
+        }
+    return {tid: gym.vector.SyncVectorEnv([lambda t=task: make_env(t) for _ in range(n_envs)])
+            for tid, task in enumerate(tasks)}
