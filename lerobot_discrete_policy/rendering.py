@@ -4,6 +4,7 @@ LeRobot features of their observations, and their vector envs for `lerobot-eval`
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from functools import partial
 
 import gymnasium as gym
 import numpy as np
@@ -61,9 +62,7 @@ def vector_envs(
     """`{task id: n_envs copies of make_env(task)}`, the per-group value `EnvConfig.create_envs` returns. Async
     workers start by forkserver: each builds its own simulator and EGL context, none inherits the parent's."""
     if use_async_envs and n_envs > 1:
-        return {
-            tid: gym.vector.AsyncVectorEnv([lambda t=task: make_env(t) for _ in range(n_envs)], context="forkserver")
-            for tid, task in enumerate(tasks)
-        }
-    return {tid: gym.vector.SyncVectorEnv([lambda t=task: make_env(t) for _ in range(n_envs)])
-            for tid, task in enumerate(tasks)}
+        vector_env = partial(gym.vector.AsyncVectorEnv, context="forkserver")
+    else:
+        vector_env = gym.vector.SyncVectorEnv
+    return {tid: vector_env([lambda t=task: make_env(t) for _ in range(n_envs)]) for tid, task in enumerate(tasks)}
