@@ -38,6 +38,12 @@ class DiscreteConfig(PreTrainedConfig):
         chunk_size: Action chunk length `h` the VQ-VAE encodes and the decoder predicts (paper ablation: 16/32,
             best 32).
         n_action_steps: Actions of each predicted chunk executed before predicting again (`<= chunk_size`).
+        temporal_ensemble_coeff: None (default: execute `n_action_steps` of each chunk) or ACT's temporal
+            ensembling (Zhao et al. 2023, Algorithm 2; LeRobot's `ACTTemporalEnsembler`): predict a chunk at every
+            step and execute the weighted mean of every chunk's action for the current step, weight
+            `exp(-coeff * i)` with `i = 0` the oldest chunk (ACT's value: 0.01). Needs `n_action_steps = 1`.
+            Not part of Discrete Policy; an inference-time option (a chunk per step costs `n_action_steps` times the
+            compute of the default).
         normalization_mapping: Feature type -> normalization mode. Images stay in [0, 1] (IDENTITY) because the
             vision backbone applies its own ImageNet normalization; state and action are standardized.
 
@@ -145,6 +151,7 @@ class DiscreteConfig(PreTrainedConfig):
     n_obs_steps: int = 1
     chunk_size: int = 32
     n_action_steps: int = 16
+    temporal_ensemble_coeff: float | None = None
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -228,6 +235,11 @@ class DiscreteConfig(PreTrainedConfig):
             raise ValueError(
                 f"n_action_steps={self.n_action_steps} must be in [1, chunk_size={self.chunk_size}]: the policy "
                 "executes actions from one predicted chunk of `chunk_size` actions."
+            )
+        if self.temporal_ensemble_coeff is not None and self.n_action_steps != 1:
+            raise ValueError(
+                f"temporal_ensemble_coeff={self.temporal_ensemble_coeff} predicts a chunk at every step and needs "
+                f"n_action_steps=1, got n_action_steps={self.n_action_steps}."
             )
         if self.denoiser_image_condition not in DENOISER_IMAGE_CONDITIONS:
             raise ValueError(

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from lerobot.policies.act.modeling_act import ACTTemporalEnsembler
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import (
     ACTION,
@@ -276,6 +277,11 @@ class DiscretePolicy(PreTrainedPolicy):
 
     def reset(self) -> None:
         self._action_queue: deque[Tensor] = deque(maxlen=self.config.n_action_steps)
+        self._temporal_ensembler = (
+            ACTTemporalEnsembler(self.config.temporal_ensemble_coeff, self.config.chunk_size)
+            if self.config.temporal_ensemble_coeff is not None
+            else None
+        )
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
@@ -309,7 +315,10 @@ class DiscretePolicy(PreTrainedPolicy):
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], noise: Tensor | None = None) -> Tensor:
-        """Next action (B, action_dim), predicting a new chunk every `n_action_steps` steps."""
+        """Next action (B, action_dim), predicting a new chunk every `n_action_steps` steps (with
+        `temporal_ensemble_coeff`: every step, the action is the weighted mean over the overlapping chunks)."""
+        if self._temporal_ensembler is not None:
+            return self._temporal_ensembler.update(self.predict_action_chunk(batch, noise=noise))
         if not self._action_queue:
             chunk = self.predict_action_chunk(batch, noise=noise)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))

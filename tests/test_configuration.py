@@ -21,6 +21,7 @@ def test_registered_and_paper_defaults():
     "kwargs, match",
     [
         ({"n_action_steps": 9, "chunk_size": 8}, "n_action_steps=9"),
+        ({"temporal_ensemble_coeff": 0.01}, "needs n_action_steps=1"),
         ({"codebook_size": 1}, "codebook_size=1"),
         ({"latent_dim": 0}, "latent_dim=0"),
         ({"n_latent": 0}, "n_latent=0"),

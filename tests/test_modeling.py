@@ -38,6 +38,25 @@ def test_action_queue_refills_every_n_action_steps_and_reset_clears_it(text_enco
     assert len(calls) == 3
 
 
+def test_temporal_ensembling_averages_every_chunk_that_covers_the_step(text_encoder_path, monkeypatch):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], chunk_size=4, n_action_steps=1,
+                           temporal_ensemble_coeff=0.5)
+    policy = DiscretePolicy(cfg).eval()
+    batch = make_batch(cfg, text_encoder_path, batch_size=2)
+    # Chunk k (predicted at step k) proposes the value 10 * k + j for step k + j.
+    chunks = iter(torch.full((2, 4, 4), 10.0 * k) + torch.arange(4.0).view(1, 4, 1) for k in range(3))
+    monkeypatch.setattr(policy, "predict_action_chunk", lambda b, noise=None: next(chunks))
+    actions = [policy.select_action(batch) for _ in range(3)]
+    w = torch.exp(-0.5 * torch.arange(3.0))  # w_0 for the oldest chunk
+    # Step 2 is covered by chunk 0 (its action 2), chunk 1 (its action 1) and chunk 2 (its action 0).
+    expected = (w * torch.tensor([0.0 + 2, 10.0 + 1, 20.0 + 0])).sum() / w.sum()
+    assert torch.equal(actions[0], torch.zeros(2, 4))
+    assert torch.allclose(actions[2], torch.full((2, 4), expected.item()))
+    policy.reset()
+    monkeypatch.setattr(policy, "predict_action_chunk", lambda b, noise=None: torch.full((2, 4, 4), 7.0))
+    assert torch.equal(policy.select_action(batch), torch.full((2, 4), 7.0))  # nothing of the last episode left
+
+
 def _train_steps(policy, batch, n, after_forward=None):
     """`n` optimizer steps with a fresh optimizer and schedule; `after_forward()` runs between each loss and its step."""
     opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-2)
