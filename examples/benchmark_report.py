@@ -456,6 +456,49 @@ def inference_settings_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
+    """Success against how many actions of each chunk run before the next prediction, for every (tier, set,
+    budget) whose checkpoints of `HEADLINE[tier]` and of a peer were both evaluated at other `n_action_steps`
+    (examples/benchmark_inference.py): the recorded rows give the trained value, the settings the others."""
+    by_set: dict[tuple, dict[tuple, dict[str, list[float]]]] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
+    for r in rows:
+        horizon = _policy_flag(r["flags"], "n_action_steps")
+        if horizon is None or not (r["policy"] == HEADLINE[r["tier"]] or is_peer(r["policy"])):
+            continue
+        ensembled = "temporal_ensemble_coeff" in r["flags"]
+        other = re.sub(r"--policy\.(n_action_steps|temporal_ensemble_coeff)=\S+", "", r["flags"]).strip()
+        if other:  # another setting changed too (e.g. DDIM steps): not a horizon alone
+            continue
+        by_set[(r["tier"], r["tasks"], r["steps"])][(horizon, ensembled)][r["policy"]].append(r["mean_success"])
+    for key, settings in by_set.items():
+        seeds = {p: {r["seed"] for r in rows if (r["tier"], r["tasks"], r["steps"]) == key and r["policy"] == p}
+                 for p in {p for v in settings.values() for p in v}}
+        for p, s in seeds.items():
+            recorded = [r for r in success_rows if (r["tier"], r["tasks"], r["steps"], r["policy"]) == (*key, p)
+                        and r["seed"] in s]
+            if recorded:
+                settings[(_policy_flag(recorded[0]["train_cmd"], "n_action_steps"), False)][p] = [
+                    r["mean_success"] for r in recorded]
+    out = []
+    for (tier, tasks, steps), settings in sorted(by_set.items()):
+        policies = sorted({p for v in settings.values() for p in v}, key=lambda p: (is_peer(p), p))
+        if len(policies) < 2 or policies[0] != HEADLINE[tier]:
+            continue
+        out += [f"Tier {tier} `{tasks}`, {steps} steps (mean over seeds; the trained value is the success tables' "
+                "row):", "", "| actions run per prediction | " + " | ".join(f"`{p}`" for p in policies)
+                + f" | `{policies[0]}` minus best peer |", "|---" * (len(policies) + 2) + "|"]
+        for (horizon, ensembled) in sorted(settings, key=lambda k: (k[0], not k[1])):
+            cells = {p: settings[(horizon, ensembled)].get(p) for p in policies}
+            means = {p: statistics.mean(v) for p, v in cells.items() if v}
+            peers = [m for p, m in means.items() if p != policies[0]]
+            diff = f"{means[policies[0]] - max(peers):+.1f}" if policies[0] in means and peers else ""
+            label = f"{horizon} + ACT's temporal ensembling (coeff 0.01)" if ensembled else str(horizon)
+            out.append(f"| {label} | " + " | ".join(
+                f"{means[p]:.1f} ({len(cells[p])} seeds)" if p in means else "" for p in policies) + f" | {diff} |")
+        out.append("")
+    return "\n".join(out) + "\n" if out else "Not measured yet.\n"
+
+
 def ddim_floor_line(row: dict) -> str | None:
     """What memory bandwidth allows DDIM at batch 1, from a measured row (None for rows of older runs, and for
     `use_amp` rows, whose GEMMs read weights cast to bf16 each chunk)."""
@@ -679,6 +722,54 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
         out.append(f"Over these {len(recon_all)} (set, task) cells, Spearman's rank correlation of stage-1 L1 with "
                    f"success: **{statistics.correlation(recon_all, success_all, method='ranked'):+.2f}**.\n")
     out.append("Commands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")
+    return "\n".join(out)
+
+
+def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
+    """Per checkpoint and set of env seeds, how its assembly-v3 episodes end (examples/assembly_failures.py): the
+    first stage of MetaWorld's success test each episode never reached, how close to the peg's axis the lifted nut
+    came, and how far each episode's peg was from the demonstrations' pegs."""
+    if not rows:
+        return ("Not measured yet: `python examples/assembly_failures.py --policy_path <run>/checkpoints/last/"
+                "pretrained_model --out examples/results/assembly_failures.jsonl`.\n")
+    stages = ("success", "not_lifted", "not_aligned", "not_lowered")
+    out = ["MetaWorld counts assembly-v3 solved when the round nut's centre is within 2 cm of the peg's axis and "
+           "below its top. Each episode (LeRobot's eval rollout) is counted in the first stage it never reached. "
+           "Env seeds 1000-1009 are the success tables' episodes (lerobot-eval: that checkpoint's assembly success "
+           "in its success row, equal when the rollout is reproduced exactly); seeds 0-19 are the demonstrations' "
+           "own initial states. Closest: the smallest xy distance of the lifted nut to the peg's axis, median over "
+           "the episodes of each outcome. Offset: the nut's xy position minus the peg's at that step, mean over all "
+           "episodes (a bias the checkpoint's placements share shows here; the nut starts at x = 0, y = 60 cm, the "
+           "pegs lie at x from -10 to +10 cm and y from 75 to 84 cm, so -y is stopping short of the peg). Demo peg: the xy distance of the episode's peg "
+           "to the nearest demonstration's peg, median per outcome.",
+           "", "| run | seed | env seeds | " + " | ".join(stages) + " | closest cm, successes / failures "
+           "| offset cm (x, y) | demo peg cm, successes / failures | lerobot-eval % |",
+           "|---" * (len(stages) + 7) + "|"]
+
+    def median(values: list) -> str:
+        return f"{statistics.median(values):.1f}" if values else "-"
+
+    for r in sorted(rows, key=lambda r: (r["seed"] != 1000, r["seed"], is_peer(r["policy_path"].split("/")[4]), r["policy_path"])):
+        run = _row_of_checkpoint(success_rows, r["policy_path"], r["date"])
+        name = (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`" if run
+                else f"`{r['policy_path']}`")
+        outcome = {won: [e for e in r["episodes"] if (e["stage"] == "success") == won] for won in (True, False)}
+        closest = " / ".join(median([e["min_radius_cm"] for e in outcome[w] if e["min_radius_cm"] is not None])
+                             for w in (True, False))
+        demo = " / ".join(median([e["demo_peg_distance_cm"] for e in outcome[w] if "demo_peg_distance_cm" in e])
+                          for w in (True, False))
+        lifted = [e for e in r["episodes"] if e["offset_xy_cm"] is not None]
+        offset = (", ".join(f"{statistics.mean(e['offset_xy_cm'][i] for e in lifted):+.1f}" for i in (0, 1))
+                  if lifted else "-")
+        eval_seed = re.search(r"--seed=(\d+)", run["eval_cmd"]) if run else None
+        same_episodes = (eval_seed and r["seed"] == int(eval_seed.group(1))
+                         and r["n_episodes"] == run["eval_episodes_per_task"])
+        ref = run["per_task_success"].get("assembly-v3") if same_episodes else None
+        cells = [name, str(run["seed"]) if run else "", f"{r['seed']}-{r['seed'] + r['n_episodes'] - 1}",
+                 *(str(r["stages"].get(s, 0)) for s in stages), closest, offset, demo,
+                 f"{ref:.0f}" if ref is not None else "n/a"]
+        out.append("| " + " | ".join(cells) + " |")
+    out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")
     return "\n".join(out)
 
 
@@ -1295,6 +1386,9 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 ### What the inference settings cost in success (same checkpoints, same env seeds)
 
 {inference_settings_table(_load(RESULTS / "inference_settings.jsonl"))}
+#### Success against the execution horizon, ours and the peers
+
+{horizon_table(_load(RESULTS / "inference_settings.jsonl"), all_rows)}
 {before_after_md}
 {profile_md}
 ## Stage-2 objective probe (Tier S MT10 `discrete` seed-1 checkpoint, cached latents, 1 in 10 frames held out)
@@ -1303,6 +1397,9 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 ## Where our actions go wrong, per task (stage 1 vs stage 2)
 
 {error_table(_load(RESULTS / "error_per_task.jsonl"), all_rows)}
+### How assembly-v3 fails in closed loop
+
+{assembly_failure_table(_load(RESULTS / "assembly_failures.jsonl"), all_rows)}
 ### What Tier V's cameras show of the goal
 
 {goal_marker_table(_load(RESULTS / "goal_pixels.jsonl"), all_rows)}

@@ -10,10 +10,12 @@ from benchmark_report import (  # noqa: E402
     HEADLINE,
     ab_table,
     ablation_table,
+    assembly_failure_table,
     composition_table,
     embodiment_table,
     error_table,
     goal_marker_table,
+    horizon_table,
     inference_settings_table,
     margin_trend,
     missing,
@@ -389,6 +391,44 @@ def test_skill_composition_compares_with_the_row_of_the_run_that_held_the_checkp
         composition.write_text(json.dumps({"instruction": "i", "checkpoint": checkpoint, "date": date,
                                            "success": {"drawer-open-v3": 70.0}}))
         assert f"| drawer-open-v3 | 70 % | {own} |" in composition_table(composition, rows)
+
+
+def test_horizon_table_holds_ours_against_the_peers_at_each_number_of_actions_run_per_prediction():
+    def line(policy, seed, flags, mean):
+        return {"tier": "S", "tasks": "reach-v3,push-v3", "steps": 10, "policy": policy, "seed": seed,
+                "setting": "s", "flags": flags, "mean_success": mean, "recorded_mean_success": 0.0}
+    recorded = [{**_row(p, seed, m, m), "train_cmd": "lerobot-train --policy.n_action_steps=8"}
+                for p, seed, m in ((OURS, 1, 80), (OURS, 2, 90), ("act", 1, 70), ("act", 2, 70), (OURS, 3, 0))]
+    ens = "--policy.n_action_steps=1 --policy.temporal_ensemble_coeff=0.01"
+    rows = [line(OURS, 1, "--policy.n_action_steps=4", 84), line(OURS, 2, "--policy.n_action_steps=4", 86),
+            line("act", 1, "--policy.n_action_steps=4", 90), line("act", 2, "--policy.n_action_steps=4", 80),
+            line("act", 1, ens, 60),
+            line(OURS, 1, "--policy.n_action_steps=4 --policy.num_inference_steps=5", 0)]  # not a horizon alone
+    md = horizon_table(rows, recorded)
+    assert f"| actions run per prediction | `{OURS}` | `act` | `{OURS}` minus best peer |" in md
+    assert "| 1 + ACT's temporal ensembling (coeff 0.01) |  | 60.0 (1 seeds) |  |" in md
+    assert "| 4 | 85.0 (2 seeds) | 85.0 (2 seeds) | +0.0 |" in md
+    # the trained horizon is the success rows of the seeds measured at other horizons (seed 3 was not)
+    assert "| 8 | 85.0 (2 seeds) | 70.0 (2 seeds) | +15.0 |" in md
+    assert "Not measured yet" in horizon_table([], recorded)
+
+
+def test_assembly_failure_table_counts_the_stages_and_checks_the_rollout_against_lerobot_eval():
+    success = [{**_row(OURS, 1, 0, 0), "tasks": "hard", "steps": 4000, "date": "2026-12-21 20:00 UTC",
+                "per_task_success": {"assembly-v3": 50.0}, "eval_cmd": "lerobot-eval --seed=1000",
+                "eval_episodes_per_task": 2}]
+    path = f"outputs/bench/tier_s/hard/{OURS}/4000steps/seed1/train/checkpoints/last/pretrained_model"
+
+    def episode(stage, radius, dx):
+        return {"stage": stage, "min_radius_cm": radius, "offset_xy_cm": [dx, -1.0], "demo_peg_distance_cm": 1.0}
+    row = {"policy_path": path, "seed": 1000, "n_episodes": 2, "date": "2026-12-21 21:00 UTC", "command": "c",
+           "stages": {"success": 1, "not_aligned": 1},
+           "episodes": [episode("success", 1.0, 1.0), episode("not_aligned", 2.5, 3.0)]}
+    md = assembly_failure_table([row, {**row, "seed": 0}], success)
+    assert (f"| Tier S `hard` 4000 steps `{OURS}` | 1 | 1000-1001 | 1 | 0 | 1 | 0 | 1.0 / 2.5 | +2.0, -1.0 "
+            "| 1.0 / 1.0 | 50 |") in md
+    assert "| 1 | 0-1 | 1 | 0 | 1 | 0 |" in md and md.count("| n/a |") == 1  # other env seeds: no lerobot-eval row
+    assert "Not measured yet" in assembly_failure_table([], success)
 
 
 def test_error_table_puts_each_tasks_errors_beside_the_success_of_the_same_runs():

@@ -143,3 +143,21 @@ def test_chunk_step_change_counts_only_pairs_of_real_steps():
     hop = torch.tensor([[[1.0], [-1.0], [1.0], [-1.0]], [[0.0], [0.5], [1.0], [50.0]]])  # second: last step padded
     is_pad = torch.tensor([[False] * 4, [False, False, False, True]])
     assert chunk_step_change(hop, is_pad).tolist() == [[2.0], [0.5]]
+
+
+def test_assembly_episode_stage_is_the_first_stage_not_reached():
+    import numpy as np
+    from assembly_failures import episode_stage
+
+    peg = np.tile([0.0, 0.8, 0.1], (3, 1))
+    on_table = np.array([[0.1, 0.6, 0.01]] * 3)
+    assert episode_stage(on_table, peg, success=False)["stage"] == "not_lifted"
+    # Lifted, 2.5 cm from the peg's axis at best: MetaWorld's 2 cm tolerance is missed.
+    near = np.array([[0.1, 0.6, 0.01], [0.025, 0.8, 0.2], [0.07, 0.8, 0.1]])
+    row = episode_stage(near, peg, success=False)
+    assert row["stage"] == "not_aligned" and row["min_radius_cm"] == 2.5 and row["final_radius_cm"] == 7.0
+    over = near.copy()
+    over[1, 0] = 0.01
+    assert episode_stage(over, peg, success=False)["stage"] == "not_lowered"
+    assert episode_stage(over, peg, success=True)["stage"] == "success"
+    assert row["offset_xy_cm"] == [2.5, 0.0]
