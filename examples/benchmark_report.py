@@ -749,8 +749,10 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     def median(values: list) -> str:
         return f"{statistics.median(values):.1f}" if values else "-"
 
-    for r in sorted(rows, key=lambda r: (r["seed"] != 1000, r["seed"], is_peer(r["policy_path"].split("/")[4]), r["policy_path"])):
-        run = _row_of_checkpoint(success_rows, r["policy_path"], r["date"])
+    measured = [(r, _row_of_checkpoint(success_rows, r["policy_path"], r["date"])) for r in rows]
+    # The success tables' episodes (env seeds from 1000) first, then ours before the peers.
+    for r, run in sorted(measured, key=lambda m: (m[0]["seed"] != 1000, m[0]["seed"],
+                                                  m[1] is not None and is_peer(m[1]["policy"]), m[0]["policy_path"])):
         name = (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`" if run
                 else f"`{r['policy_path']}`")
         outcome = {won: [e for e in r["episodes"] if (e["stage"] == "success") == won] for won in (True, False)}
