@@ -465,7 +465,8 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
         horizon = _policy_flag(r["flags"], "n_action_steps")
         if horizon is None or not (r["policy"] == HEADLINE[r["tier"]] or is_peer(r["policy"])):
             continue
-        ensembled = "temporal_ensemble_coeff" in r["flags"]
+        coeff = re.findall(r"--policy\.temporal_ensemble_coeff=(\S+)", r["flags"])
+        ensembled = coeff[-1] if coeff else None  # ACT's temporal ensembling, by its coefficient
         other = re.sub(r"--policy\.(n_action_steps|temporal_ensemble_coeff)=\S+", "", r["flags"]).strip()
         if other:  # another setting changed too (e.g. DDIM steps): not a horizon alone
             continue
@@ -477,7 +478,7 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
             recorded = [r for r in success_rows if (r["tier"], r["tasks"], r["steps"], r["policy"]) == (*key, p)
                         and r["seed"] in s]
             if recorded:
-                settings[(_policy_flag(recorded[0]["train_cmd"], "n_action_steps"), False)][p] = [
+                settings[(_policy_flag(recorded[0]["train_cmd"], "n_action_steps"), None)][p] = [
                     r["mean_success"] for r in recorded]
     out = []
     for (tier, tasks, steps), settings in sorted(by_set.items()):
@@ -487,12 +488,12 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
         out += [f"Tier {tier} `{tasks}`, {steps} steps (mean over seeds; the trained value is the success tables' "
                 "row):", "", "| actions run per prediction | " + " | ".join(f"`{p}`" for p in policies)
                 + f" | `{policies[0]}` minus best peer |", "|---" * (len(policies) + 2) + "|"]
-        for (horizon, ensembled) in sorted(settings, key=lambda k: (k[0], not k[1])):
+        for (horizon, ensembled) in sorted(settings, key=lambda k: (k[0], k[1] is None, k[1] or "")):
             cells = {p: settings[(horizon, ensembled)].get(p) for p in policies}
             means = {p: statistics.mean(v) for p, v in cells.items() if v}
             peers = [m for p, m in means.items() if p != policies[0]]
             diff = f"{means[policies[0]] - max(peers):+.1f}" if policies[0] in means and peers else ""
-            label = f"{horizon} + ACT's temporal ensembling (coeff 0.01)" if ensembled else str(horizon)
+            label = f"{horizon} + ACT's temporal ensembling (coeff {ensembled})" if ensembled else str(horizon)
             out.append(f"| {label} | " + " | ".join(
                 f"{means[p]:.1f} ({len(cells[p])} seeds)" if p in means else "" for p in policies) + f" | {diff} |")
         out.append("")
@@ -740,8 +741,8 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
            "own initial states. Closest: the smallest xy distance of the lifted nut to the peg's axis, median over "
            "the episodes of each outcome. Offset: the nut's xy position minus the peg's at that step, mean over all "
            "episodes (a bias the checkpoint's placements share shows here; the nut starts at x = 0, y = 60 cm, the "
-           "pegs lie at x from -10 to +10 cm and y from 75 to 84 cm, so -y is stopping short of the peg). Demo peg: the xy distance of the episode's peg "
-           "to the nearest demonstration's peg, median per outcome.",
+           "pegs lie at x from -10 to +10 cm and y from 75 to 84 cm, so -y is stopping short of the peg). Demo peg: "
+           "the xy distance of the episode's peg to the nearest demonstration's peg, median per outcome.",
            "", "| run | seed | env seeds | " + " | ".join(stages) + " | closest cm, successes / failures "
            "| offset cm (x, y) | demo peg cm, successes / failures | lerobot-eval % |",
            "|---" * (len(stages) + 7) + "|"]
@@ -749,9 +750,15 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     def median(values: list) -> str:
         return f"{statistics.median(values):.1f}" if values else "-"
 
+    def success_row_episodes(r: dict, run: dict | None) -> bool:
+        """Whether `r` ran the episodes of its success row's lerobot-eval (same env seeds and count)."""
+        eval_seed = re.search(r"--seed=(\d+)", run["eval_cmd"]) if run else None
+        return (bool(eval_seed) and r["seed"] == int(eval_seed.group(1))
+                and r["n_episodes"] == run["eval_episodes_per_task"])
+
     measured = [(r, _row_of_checkpoint(success_rows, r["policy_path"], r["date"])) for r in rows]
-    # The success tables' episodes (env seeds from 1000) first, then ours before the peers.
-    for r, run in sorted(measured, key=lambda m: (m[0]["seed"] != 1000, m[0]["seed"],
+    # The success tables' episodes first, then ours before the peers.
+    for r, run in sorted(measured, key=lambda m: (not success_row_episodes(*m), m[0]["seed"],
                                                   m[1] is not None and is_peer(m[1]["policy"]), m[0]["policy_path"])):
         name = (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`" if run
                 else f"`{r['policy_path']}`")
@@ -763,10 +770,7 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
         lifted = [e for e in r["episodes"] if e["offset_xy_cm"] is not None]
         offset = (", ".join(f"{statistics.mean(e['offset_xy_cm'][i] for e in lifted):+.1f}" for i in (0, 1))
                   if lifted else "-")
-        eval_seed = re.search(r"--seed=(\d+)", run["eval_cmd"]) if run else None
-        same_episodes = (eval_seed and r["seed"] == int(eval_seed.group(1))
-                         and r["n_episodes"] == run["eval_episodes_per_task"])
-        ref = run["per_task_success"].get("assembly-v3") if same_episodes else None
+        ref = run["per_task_success"].get("assembly-v3") if success_row_episodes(r, run) else None
         cells = [name, str(run["seed"]) if run else "", f"{r['seed']}-{r['seed'] + r['n_episodes'] - 1}",
                  *(str(r["stages"].get(s, 0)) for s in stages), closest, offset, demo,
                  f"{ref:.0f}" if ref is not None else "n/a"]
