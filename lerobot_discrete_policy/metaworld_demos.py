@@ -13,6 +13,11 @@ policies that read only `observation.state`), `action` (4-D), LeRobot's instruct
 `observation.environment_state` (39-D MetaWorld state) unless `--no_environment_state` (LeRobot's own env does not
 provide it).
 
+`--expert_noise SIGMA` writes DART-style demonstrations (Laskey et al., 2017): the expert's hand displacement is
+executed with Gaussian noise of std SIGMA added (the gripper's effort is not perturbed), while each frame records the
+expert's own clean action at the state the noisy execution reached. The data then shows how the expert corrects
+a drift, which clean demonstrations never visit; only episodes that still succeed are kept.
+
     python -m lerobot_discrete_policy.metaworld_demos --tasks reach-v3,button-press-topdown-v3 \
         --episodes 20 --root data/mw --image_size 64 [--layout cameras --cameras corner2,corner3]
 """
@@ -88,14 +93,22 @@ def _frame(obs: dict, layout: str, image_size: int) -> dict:
     return frame
 
 
-def expert_episode(env: MetaworldCamerasEnv, expert, seed: int, layout: str, image_size: int):
-    """Runs the scripted expert from a seeded initial state; returns its frames and whether it succeeded."""
+def expert_episode(
+    env: MetaworldCamerasEnv, expert, seed: int, layout: str, image_size: int, expert_noise: float = 0.0
+):
+    """Runs the scripted expert from a seeded initial state; returns its frames and whether it succeeded. With
+    `expert_noise` > 0 the executed hand displacement is the expert's plus N(0, expert_noise^2) per axis (drawn from
+    a generator seeded with `seed`), and the recorded action stays the expert's clean one (DART)."""
     obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
     frames = []
     for _ in range(MAX_STEPS):
         action = np.clip(expert.get_action(env.raw_observation), -1.0, 1.0).astype(np.float32)
         frames.append({**_frame(obs, layout, image_size), "action": action})
-        obs, _, success, _, _ = env.step(action)
+        executed = action.copy()
+        if expert_noise > 0:
+            executed[:3] = np.clip(executed[:3] + rng.normal(0.0, expert_noise, 3), -1.0, 1.0)
+        obs, _, success, _, _ = env.step(executed)
         if success:
             return frames, True
     return frames, False
@@ -128,12 +141,16 @@ def generate(
     seed: int = 0,
     repo_id: str = "local/metaworld",
     full_state: bool = False,
+    expert_noise: float = 0.0,
 ) -> dict[str, float]:
-    """Writes `episodes` successful expert episodes per task; returns the expert's success rate per task."""
+    """Writes `episodes` successful expert episodes per task; returns the expert's success rate per task (with
+    `expert_noise`, that of the noisy execution)."""
     from lerobot.envs.metaworld import TASK_DESCRIPTIONS, TASK_POLICY_MAPPING
 
     if layout not in LAYOUTS:
         raise ValueError(f"layout={layout!r} must be one of {LAYOUTS}.")
+    if not expert_noise >= 0:
+        raise ValueError(f"expert_noise={expert_noise!r} must be a standard deviation >= 0.")
     cameras = list(cameras or ["corner2", "corner3"])
 
     def attempts(task_idx: int, task: str):
@@ -141,7 +158,7 @@ def generate(
         expert = TASK_POLICY_MAPPING[task]()
         try:
             for tried in itertools.count():
-                yield expert_episode(env, expert, seed + 10_000 * task_idx + tried, layout, image_size)
+                yield expert_episode(env, expert, seed + 10_000 * task_idx + tried, layout, image_size, expert_noise)
         finally:
             env.close()
             del env
@@ -166,6 +183,9 @@ def main() -> None:
     parser.add_argument("--full_state", action="store_true", help="observation.state = the 39-D MetaWorld observation")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repo_id", default="local/metaworld")
+    parser.add_argument("--expert_noise", type=float, default=0.0,
+                        help="DART: std of the Gaussian noise added to the executed hand displacement (recorded "
+                             "actions stay clean); 0 = plain demonstrations")
     args = parser.parse_args()
     demos_cli(args.root, lambda: generate(
         resolve_tasks(args.tasks),
@@ -178,6 +198,7 @@ def main() -> None:
         args.seed,
         args.repo_id,
         args.full_state,
+        args.expert_noise,
     ))
 
 

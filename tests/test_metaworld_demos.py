@@ -1,3 +1,6 @@
+from pathlib import Path
+
+import numpy as np
 import pytest
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -72,3 +75,32 @@ def test_task_groups():
     assert len(resolve_tasks("mt10")) == 10 and len(resolve_tasks("medium")) == 11 and len(resolve_tasks("hard")) == 6
     with pytest.raises(ValueError, match="nope-v3"):
         resolve_tasks("nope-v3")
+
+
+def test_expert_noise_perturbs_the_execution_and_records_the_experts_clean_action():
+    from lerobot.envs.metaworld import TASK_POLICY_MAPPING
+
+    from lerobot_discrete_policy.metaworld_demos import expert_episode, make_demo_env
+
+    env = make_demo_env("push-v3", "state", [], 64, environment_state=True)
+    expert = TASK_POLICY_MAPPING["push-v3"]()
+    try:
+        clean, _ = expert_episode(env, expert, 3, "state", 64)
+        noisy, _ = expert_episode(env, expert, 3, "state", 64, expert_noise=0.3)
+        again, _ = expert_episode(env, expert, 3, "state", 64, expert_noise=0.3)
+    finally:
+        env.close()
+    # the noise is seeded by the episode: the same seed replays the same perturbed episode
+    assert len(noisy) == len(again)
+    assert all(np.array_equal(a["observation.state"], b["observation.state"]) for a, b in zip(noisy, again))
+    # the execution left the clean expert's path...
+    n = min(len(clean), len(noisy))
+    drift = max(np.abs(c["observation.state"][:3] - d["observation.state"][:3]).max()
+                for c, d in zip(clean[:n], noisy[:n]))
+    assert drift > 0.01  # metres
+    # ...and every recorded action is the expert's own at the state the noisy execution reached
+    for frame in noisy:
+        expected = np.clip(expert.get_action(frame["observation.environment_state"].astype(np.float64)), -1, 1)
+        np.testing.assert_allclose(frame["action"], expected, atol=1e-5)
+    with pytest.raises(ValueError, match="expert_noise"):
+        generate(["reach-v3"], 1, Path("unused"), layout="state", expert_noise=-0.1)
