@@ -634,7 +634,8 @@ def _row_of_checkpoint(rows: list[dict], checkpoint: str, measured: str) -> dict
     def holds(folder: Path) -> bool:
         return checkpoint.startswith(f"{folder}/")
 
-    own = [r for r in rows if holds(run_folder(tier_dir(r["tier"]), r["tasks"], r["policy"], r["steps"], r["seed"]))]
+    own = [r for r in rows if holds(run_folder(tier_dir(r["tier"]), r["tasks"], r["policy"], r["steps"], r["seed"],
+                                               r.get("expert_noise", 0.0)))]
     own = own or sorted((r for r in rows if r["date"] <= measured
                          and holds(legacy_run_folder(tier_dir(r["tier"]), r["tasks"], r["policy"], r["seed"]))),
                         key=lambda r: r["date"])[-1:]
@@ -760,8 +761,9 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     # The success tables' episodes first, then ours before the peers.
     for r, run in sorted(measured, key=lambda m: (not success_row_episodes(*m), m[0]["seed"],
                                                   m[1] is not None and is_peer(m[1]["policy"]), m[0]["policy_path"])):
-        name = (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`" if run
-                else f"`{r['policy_path']}`")
+        name = (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`"
+                + (f", DART demos (expert noise {run['expert_noise']:g})" if run.get("expert_noise") else "")
+                if run else f"`{r['policy_path']}`")
         outcome = {won: [e for e in r["episodes"] if (e["stage"] == "success") == won] for won in (True, False)}
         closest = " / ".join(median([e["min_radius_cm"] for e in outcome[w] if e["min_radius_cm"] is not None])
                              for w in (True, False))
@@ -776,6 +778,50 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
                  f"{ref:.0f}" if ref is not None else "n/a"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")
+    return "\n".join(out)
+
+
+def expert_noise_table(noisy_rows: list[dict], plain_rows: list[dict]) -> str:
+    """Per (tier, set, budget, expert noise), each policy trained on DART demonstrations
+    (`benchmark_success.py --expert_noise`) against the same policy, seeds and budget on the plain demonstrations,
+    and ours minus the best peer on each."""
+    if not noisy_rows:
+        return ("Not measured yet: `python examples/benchmark_success.py ... --expert_noise 0.2` (the success "
+                "harness on DART demonstrations).\n")
+    groups: dict[tuple, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for r in noisy_rows:
+        groups[(r["tier"], r["tasks"], r["steps"], r["expert_noise"])][r["policy"]].append(r)
+    out = []
+    for (tier, tasks, steps, noise), policies in sorted(groups.items()):
+        task_names = list(next(iter(policies.values()))[0]["per_task_success"])
+        out.append(f"Tier {tier} `{tasks}`, {steps} steps, expert noise {noise:g}; plain: the same policy, seeds and "
+                   "budget on the plain demonstrations (the success table's rows). Success in %.\n")
+        header = ["policy", "demos", *map(_short, task_names), "mean", "seeds", "train s"]
+        out += ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
+        means: dict[str, dict[str, float]] = {"DART": {}, "plain": {}}
+        for policy, runs in sorted(policies.items(), key=lambda kv: (is_peer(kv[0]), kv[0])):
+            seeds = sorted(r["seed"] for r in runs)
+            plain = [r for r in plain_rows if (r["tier"], r["tasks"], r["steps"], r["policy"]) == (tier, tasks, steps, policy)
+                     and r["seed"] in seeds]
+            for label, rs in (("DART", runs), ("plain", plain)):
+                if sorted(r["seed"] for r in rs) != seeds:
+                    out.append(f"| `{policy}` | {label} | " + " | ".join(["n/a"] * (len(task_names) + 3)) + " |")
+                    continue
+                means[label][policy] = statistics.mean(r["mean_success"] for r in rs)
+                per_task = (statistics.mean(r["per_task_success"][t] for r in rs) for t in task_names)
+                out.append(f"| `{policy}` | {label} | " + " | ".join(f"{v:.0f}" for v in per_task)
+                           + f" | **{means[label][policy]:.1f}** | {','.join(map(str, seeds))} | "
+                           f"{statistics.mean(r['train_s'] for r in rs):.0f} |")
+        out.append("")
+        for label, m in means.items():
+            ours = [p for p in m if not is_peer(p)]
+            peers = [p for p in m if is_peer(p)]
+            for o in ours:
+                if peers:
+                    best = max(peers, key=m.get)
+                    out.append(f"- {label} demos: `{o}` minus `{best}` **{m[o] - m[best]:+.1f}** points.")
+        out.append("\nCommands: " + "; ".join(sorted({f"`{r['train_cmd']}`" for rs in policies.values()
+                                                       for r in rs[:1]})) + ".\n")
     return "\n".join(out)
 
 
@@ -1261,7 +1307,10 @@ def main() -> None:
                      (args.profile, RESULTS / "profile.jsonl"), (args.speed_ab, RESULTS / "speed_ab.jsonl")]:
         if src is not None and src.exists() and src.resolve() != dst.resolve():
             shutil.copy(src, dst)
-    all_rows = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
+    every_row = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
+    # Runs on DART demonstrations have their own table; every other table is about the plain demonstrations.
+    dart_rows = [r for r in every_row if r.get("expert_noise")]
+    all_rows = [r for r in every_row if not r.get("expert_noise")]
     rows = [r for r in all_rows if not r["policy"].startswith(ABLATION_PREFIX)]
     speed = _load(RESULTS / "speed.jsonl")
     speed_before = _load(RESULTS / "speed_before.jsonl")
@@ -1405,7 +1454,16 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 {error_table(_load(RESULTS / "error_per_task.jsonl"), all_rows)}
 ### How assembly-v3 fails in closed loop
 
-{assembly_failure_table(_load(RESULTS / "assembly_failures.jsonl"), all_rows)}
+{assembly_failure_table(_load(RESULTS / "assembly_failures.jsonl"), every_row)}
+### Training on DART demonstrations (expert noise)
+
+The failures above are a closed-loop drift that clean demonstrations never show a way back from. DART (Laskey et
+al., 2017): `python -m lerobot_discrete_policy.metaworld_demos --expert_noise SIGMA` executes the scripted
+expert's hand displacement with Gaussian noise (std SIGMA, actions in [-1, 1]) and records the expert's own clean
+action at every state the noisy execution reached; the same 20 successful demonstrations per task, from the
+same initial states where the noisy episode still succeeds. Every policy trains on the same such dataset.
+
+{expert_noise_table(dart_rows, all_rows)}
 ### What Tier V's cameras show of the goal
 
 {goal_marker_table(_load(RESULTS / "goal_pixels.jsonl"), all_rows)}

@@ -65,7 +65,7 @@ from pathlib import Path
 
 from offline_models import make_random_clip
 from provenance import REPO, machine, repo_commit, utc_stamp
-from run_layout import legacy_run_folder, run_folder
+from run_layout import demos_suffix, legacy_run_folder, run_folder
 
 from lerobot_discrete_policy.metaworld_demos import resolve_groups, resolve_tasks
 
@@ -129,11 +129,6 @@ def full_state(policy: str, tier: str) -> bool:
     """Tier S multi_task_dit reads only observation.state, so it gets the 39-D MetaWorld observation there; on Tier V
     every policy gets the same 4-D state and the cameras."""
     return policy == "multi_task_dit" and tier == "S"
-
-
-def demos_suffix(expert_noise: float) -> str:
-    """What sets DART demonstrations (`metaworld_demos --expert_noise`) apart in dataset and run folder names."""
-    return f"_expertnoise{expert_noise:g}" if expert_noise else ""
 
 
 def dataset_root(out: Path, tasks: str, policy: str, tier: str, expert_noise: float = 0.0) -> Path:
@@ -224,8 +219,7 @@ def row_run_folder(out: Path, row: dict) -> Path | None:
     """The run folder of a results.jsonl row: `run_folder`, or the folder of the layout before the budget was part
     of it (`<tasks>/<name>/seed<N>`) when its train_done.json records the row's own training command (a later run
     of the same set, name and seed at another budget reused that folder). None when neither holds this run."""
-    folder = run_folder(out, row["tasks"] + demos_suffix(row.get("expert_noise", 0.0)), row["policy"], row["steps"],
-                        row["seed"])
+    folder = run_folder(out, row["tasks"], row["policy"], row["steps"], row["seed"], row.get("expert_noise", 0.0))
     if folder.is_dir():
         return folder
     legacy = legacy_run_folder(out, row["tasks"], row["policy"], row["seed"])
@@ -237,7 +231,7 @@ def row_run_folder(out: Path, row: dict) -> Path | None:
 
 def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_dir: Path, extra: list[str],
             name: str) -> dict:
-    run_dir = run_folder(args.out, tasks + demos_suffix(args.expert_noise), name, args.steps, seed)
+    run_dir = run_folder(args.out, tasks, name, args.steps, seed, args.expert_noise)
     train_dir, eval_dir = run_dir / "train", run_dir / "eval"
     env = run_env(args.threads)
     full = full_state(policy, args.tier)

@@ -11,10 +11,15 @@ def tier_dir(tier: str) -> Path:
     return Path("outputs/bench") / f"tier_{tier.lower()}"
 
 
-def run_folder(out: Path, tasks: str, name: str, steps: int, seed: int) -> Path:
+def demos_suffix(expert_noise: float) -> str:
+    """What sets DART demonstrations (`metaworld_demos --expert_noise`) apart in dataset and run folder names."""
+    return f"_expertnoise{expert_noise:g}" if expert_noise else ""
+
+
+def run_folder(out: Path, tasks: str, name: str, steps: int, seed: int, expert_noise: float = 0.0) -> Path:
     """Where one run's training, evaluation and logs live. The budget is part of it: a set trained at two budgets
-    (equal updates per task) keeps both runs."""
-    return out / tasks.replace(",", "+") / name / f"{steps}steps" / f"seed{seed}"
+    (equal updates per task) keeps both runs; so are the demonstrations (`expert_noise`)."""
+    return out / (tasks.replace(",", "+") + demos_suffix(expert_noise)) / name / f"{steps}steps" / f"seed{seed}"
 
 
 def legacy_run_folder(out: Path, tasks: str, name: str, seed: int) -> Path:

@@ -14,6 +14,7 @@ from benchmark_report import (  # noqa: E402
     composition_table,
     embodiment_table,
     error_table,
+    expert_noise_table,
     goal_marker_table,
     horizon_table,
     inference_settings_table,
@@ -429,6 +430,23 @@ def test_assembly_failure_table_counts_the_stages_and_checks_the_rollout_against
             "| 1.0 / 1.0 | 50 |") in md
     assert "| 1 | 0-1 | 1 | 0 | 1 | 0 |" in md and md.count("| n/a |") == 1  # other env seeds: no lerobot-eval row
     assert "Not measured yet" in assembly_failure_table([], success)
+
+
+def test_expert_noise_table_holds_each_policy_against_its_plain_demo_runs_of_the_same_seeds():
+    plain = [_row(OURS, 1, 50, 70), _row(OURS, 2, 70, 90), _row("act:lr3e4", 1, 60, 60), _row("act:lr3e4", 2, 80, 80),
+             _row("act:lr3e4", 3, 0, 0)]  # seed 3 was not run on DART demos: not averaged in
+    dart = [{**_row(OURS, 1, 90, 90), "expert_noise": 0.2}, {**_row(OURS, 2, 70, 90), "expert_noise": 0.2},
+            {**_row("act:lr3e4", 1, 60, 80), "expert_noise": 0.2}, {**_row("act:lr3e4", 2, 60, 80), "expert_noise": 0.2},
+            {**_row("diffusion", 1, 10, 10), "expert_noise": 0.2}]  # no plain row of its seed: n/a, not a mean
+    md = expert_noise_table(dart, plain)
+    assert "expert noise 0.2" in md
+    assert f"| `{OURS}` | DART | 80 | 90 | **85.0** | 1,2 |" in md
+    assert f"| `{OURS}` | plain | 60 | 80 | **70.0** | 1,2 |" in md
+    assert "| `act:lr3e4` | plain | 70 | 70 | **70.0** | 1,2 |" in md
+    assert "| `diffusion` | plain | n/a | n/a | n/a | n/a | n/a |" in md
+    assert f"- DART demos: `{OURS}` minus `act:lr3e4` **+15.0** points." in md
+    assert f"- plain demos: `{OURS}` minus `act:lr3e4` **+0.0** points." in md
+    assert "Not measured yet" in expert_noise_table([], plain)
 
 
 def test_error_table_puts_each_tasks_errors_beside_the_success_of_the_same_runs():

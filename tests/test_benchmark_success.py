@@ -56,7 +56,7 @@ def test_a_run_whose_evaluation_failed_is_evaluated_again_without_training_again
 
     monkeypatch.setattr(benchmark_success, "run_logged", fake_run_logged)
     args = argparse.Namespace(out=tmp_path, steps=30, tier="S", image_size=64, batch_size=8, eval_episodes=2,
-                              threads=1, jobs=1)
+                              threads=1, jobs=1, expert_noise=0.0)
     with pytest.raises(RuntimeError, match="OpenGL"):
         benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), [], "act")
     row = benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), [], "act")
@@ -83,7 +83,7 @@ def test_a_set_run_at_two_budgets_keeps_both_runs_and_rescoring_reads_each_rows_
     rows = []
     for steps in (30, 60):
         args = argparse.Namespace(out=tmp_path, steps=steps, tier="S", image_size=64, batch_size=8, eval_episodes=2,
-                                  threads=1, jobs=1)
+                                  threads=1, jobs=1, expert_noise=0.0)
         rows.append(benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), [], "act"))
     assert [r["mean_success"] for r in rows] == [50.0, 100.0]
     assert (tmp_path / "reach-v3/act/30steps/seed1/eval/eval_info.json").exists()  # not replaced by the 60-step run
@@ -107,6 +107,33 @@ def test_a_set_run_at_two_budgets_keeps_both_runs_and_rescoring_reads_each_rows_
     after = [json.loads(line) for line in results.read_text().splitlines()]
     assert [r["mean_success"] for r in after] == [50.0, 100.0, 0.0, 50.0]
     assert "reach-v3 act seed 3 30 steps" in capsys.readouterr().out  # its folder holds another run: left as it was
+
+
+def test_a_run_on_dart_demos_has_its_own_dataset_folder_and_row_beside_the_plain_run(tmp_path, monkeypatch):
+    def fake_run_logged(cmd, log, env):
+        out = Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
+        if cmd[0] == "lerobot-train":
+            (out / "checkpoints" / "last" / "pretrained_model").mkdir(parents=True)
+            return 12.0, 1
+        noisy = "_expertnoise0.2/" in next(a for a in cmd if a.startswith("--policy.path="))
+        out.mkdir(parents=True)
+        (out / "eval_info.json").write_text(json.dumps({"per_task": [
+            {"task_group": "reach-v3", "task_id": 0, "metrics": {"successes": [True, noisy]}}]}))
+        return 3.0, 2
+
+    monkeypatch.setattr(benchmark_success, "run_logged", fake_run_logged)
+    rows = []
+    for noise in (0.0, 0.2):
+        args = argparse.Namespace(out=tmp_path, steps=30, tier="S", image_size=64, batch_size=8, eval_episodes=2,
+                                  threads=1, jobs=1, expert_noise=noise)
+        rows.append(benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), [], "act"))
+    plain, dart = rows
+    assert "expert_noise" not in plain and dart["expert_noise"] == 0.2
+    assert f"--dataset.root={tmp_path}/data/reach-v3 " in plain["train_cmd"] + " "
+    assert f"--dataset.root={tmp_path}/data/reach-v3_expertnoise0.2 " in dart["train_cmd"] + " "
+    assert [plain["mean_success"], dart["mean_success"]] == [50.0, 100.0]
+    assert (tmp_path / "reach-v3/act/30steps/seed1/eval/eval_info.json").exists()  # not replaced by the DART run
+    assert benchmark_success.row_run_folder(tmp_path, dart) == tmp_path / "reach-v3_expertnoise0.2/act/30steps/seed1"
 
 
 def test_the_harness_counts_the_lerobot_runs_that_share_the_cpu(tmp_path):
