@@ -67,19 +67,24 @@ def test_a_run_whose_evaluation_failed_is_evaluated_again_without_training_again
     assert calls[-2:] == ["lerobot-train", "lerobot-eval"]  # other flags: trained anew
 
 
-def test_a_set_run_at_two_budgets_keeps_both_runs_and_rescoring_reads_each_rows_own(tmp_path, monkeypatch, capsys):
-    def fake_run_logged(cmd, log, env):
+def fake_lerobot(second_episode_succeeds):
+    """A `run_logged` stand-in: lerobot-train leaves a checkpoint, lerobot-eval a reach-v3 eval_info.json whose
+    second episode succeeds when `second_episode_succeeds(checkpoint path)`."""
+    def run_logged(cmd, log, env):
         out = Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
         if cmd[0] == "lerobot-train":
             (out / "checkpoints" / "last" / "pretrained_model").mkdir(parents=True)
             return 12.0, 1
-        longer = "/60steps/" in next(a for a in cmd if a.startswith("--policy.path="))
+        second = second_episode_succeeds(next(a for a in cmd if a.startswith("--policy.path=")))
         out.mkdir(parents=True)
         (out / "eval_info.json").write_text(json.dumps({"per_task": [
-            {"task_group": "reach-v3", "task_id": 0, "metrics": {"successes": [True, longer]}}]}))
+            {"task_group": "reach-v3", "task_id": 0, "metrics": {"successes": [True, second]}}]}))
         return 3.0, 2
+    return run_logged
 
-    monkeypatch.setattr(benchmark_success, "run_logged", fake_run_logged)
+
+def test_a_set_run_at_two_budgets_keeps_both_runs_and_rescoring_reads_each_rows_own(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(benchmark_success, "run_logged", fake_lerobot(lambda path: "/60steps/" in path))
     rows = []
     for steps in (30, 60):
         args = argparse.Namespace(out=tmp_path, steps=steps, tier="S", image_size=64, batch_size=8, eval_episodes=2,
@@ -110,18 +115,7 @@ def test_a_set_run_at_two_budgets_keeps_both_runs_and_rescoring_reads_each_rows_
 
 
 def test_a_run_on_dart_demos_has_its_own_dataset_folder_and_row_beside_the_plain_run(tmp_path, monkeypatch):
-    def fake_run_logged(cmd, log, env):
-        out = Path(next(a for a in cmd if a.startswith("--output_dir=")).split("=", 1)[1])
-        if cmd[0] == "lerobot-train":
-            (out / "checkpoints" / "last" / "pretrained_model").mkdir(parents=True)
-            return 12.0, 1
-        noisy = "_expertnoise0.2/" in next(a for a in cmd if a.startswith("--policy.path="))
-        out.mkdir(parents=True)
-        (out / "eval_info.json").write_text(json.dumps({"per_task": [
-            {"task_group": "reach-v3", "task_id": 0, "metrics": {"successes": [True, noisy]}}]}))
-        return 3.0, 2
-
-    monkeypatch.setattr(benchmark_success, "run_logged", fake_run_logged)
+    monkeypatch.setattr(benchmark_success, "run_logged", fake_lerobot(lambda path: "_expertnoise0.2/" in path))
     rows = []
     for noise in (0.0, 0.2):
         args = argparse.Namespace(out=tmp_path, steps=30, tier="S", image_size=64, batch_size=8, eval_episodes=2,
