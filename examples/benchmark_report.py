@@ -796,7 +796,7 @@ def expert_noise_table(noisy_rows: list[dict], plain_rows: list[dict]) -> str:
         task_names = list(next(iter(policies.values()))[0]["per_task_success"])
         out.append(f"Tier {tier} `{tasks}`, {steps} steps, expert noise {noise:g}; plain: the same policy, seeds and "
                    "budget on the plain demonstrations (the success table's rows). Success in %.\n")
-        header = ["policy", "demos", *map(_short, task_names), "mean", "seeds", "train s"]
+        header = ["policy", "demos", *map(_short, task_names), "mean", "sd over seeds", "seeds", "train s", "runs x threads"]
         out += ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
         means: dict[str, dict[str, float]] = {"DART": {}, "plain": {}}
         for policy, runs in sorted(policies.items(), key=lambda kv: (is_peer(kv[0]), kv[0])):
@@ -805,13 +805,14 @@ def expert_noise_table(noisy_rows: list[dict], plain_rows: list[dict]) -> str:
                      and r["seed"] in seeds]
             for label, rs in (("DART", runs), ("plain", plain)):
                 if sorted(r["seed"] for r in rs) != seeds:
-                    out.append(f"| `{policy}` | {label} | " + " | ".join(["n/a"] * (len(task_names) + 3)) + " |")
+                    out.append(f"| `{policy}` | {label} | " + " | ".join(["n/a"] * (len(task_names) + 5)) + " |")
                     continue
                 means[label][policy] = statistics.mean(r["mean_success"] for r in rs)
+                sd = f"{statistics.stdev(r['mean_success'] for r in rs):.1f}" if len(rs) > 1 else "n/a (1 seed)"
                 per_task = (statistics.mean(r["per_task_success"][t] for r in rs) for t in task_names)
                 out.append(f"| `{policy}` | {label} | " + " | ".join(f"{v:.0f}" for v in per_task)
-                           + f" | **{means[label][policy]:.1f}** | {','.join(map(str, seeds))} | "
-                           f"{statistics.mean(r['train_s'] for r in rs):.0f} |")
+                           + f" | **{means[label][policy]:.1f}** | {sd} | {','.join(map(str, seeds))} | "
+                           f"{statistics.mean(r['train_s'] for r in rs):.0f} | {runs_at_once(rs)} |")
         out.append("")
         for label, m in means.items():
             ours = [p for p in m if not is_peer(p)]
@@ -819,7 +820,9 @@ def expert_noise_table(noisy_rows: list[dict], plain_rows: list[dict]) -> str:
             for o in ours:
                 if peers:
                     best = max(peers, key=m.get)
-                    out.append(f"- {label} demos: `{o}` minus `{best}` **{m[o] - m[best]:+.1f}** points.")
+                    n = len(policies[o])
+                    out.append(f"- {label} demos: `{o}` minus `{best}` **{m[o] - m[best]:+.1f}** points"
+                               + (f" (on {n} seeds, fewer than the protocol's 3)." if n < 3 else "."))
         out.append("\nCommands: " + "; ".join(sorted({f"`{r['train_cmd']}`" for rs in policies.values()
                                                        for r in rs[:1]})) + ".\n")
     return "\n".join(out)

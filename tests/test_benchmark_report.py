@@ -440,12 +440,12 @@ def test_expert_noise_table_holds_each_policy_against_its_plain_demo_runs_of_the
             {**_row("diffusion", 1, 10, 10), "expert_noise": 0.2}]  # no plain row of its seed: n/a, not a mean
     md = expert_noise_table(dart, plain)
     assert "expert noise 0.2" in md
-    assert f"| `{OURS}` | DART | 80 | 90 | **85.0** | 1,2 |" in md
-    assert f"| `{OURS}` | plain | 60 | 80 | **70.0** | 1,2 |" in md
-    assert "| `act:lr3e4` | plain | 70 | 70 | **70.0** | 1,2 |" in md
-    assert "| `diffusion` | plain | n/a | n/a | n/a | n/a | n/a |" in md
-    assert f"- DART demos: `{OURS}` minus `act:lr3e4` **+15.0** points." in md
-    assert f"- plain demos: `{OURS}` minus `act:lr3e4` **+0.0** points." in md
+    assert f"| `{OURS}` | DART | 80 | 90 | **85.0** | 7.1 | 1,2 |" in md
+    assert f"| `{OURS}` | plain | 60 | 80 | **70.0** | 14.1 | 1,2 |" in md
+    assert "| `act:lr3e4` | plain | 70 | 70 | **70.0** | 14.1 | 1,2 |" in md
+    assert "| `diffusion` | plain | n/a | n/a | n/a | n/a | n/a | n/a | n/a |" in md
+    assert f"- DART demos: `{OURS}` minus `act:lr3e4` **+15.0** points (on 2 seeds, fewer than the protocol's 3)." in md
+    assert f"- plain demos: `{OURS}` minus `act:lr3e4` **+0.0** points (on 2 seeds" in md
     assert "Not measured yet" in expert_noise_table([], plain)
 
 
