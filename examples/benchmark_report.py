@@ -796,13 +796,14 @@ def expert_noise_table(noisy_rows: list[dict], plain_rows: list[dict]) -> str:
         task_names = list(next(iter(policies.values()))[0]["per_task_success"])
         out.append(f"Tier {tier} `{tasks}`, {steps} steps, expert noise {noise:g}; plain: the same policy, seeds and "
                    "budget on the plain demonstrations (the success table's rows). Success in %.\n")
-        header = ["policy", "demos", *map(_short, task_names), "mean", "sd over seeds", "seeds", "train s", "runs x threads"]
+        header = ["policy", "demos", *map(_short, task_names), "mean", "sd over seeds", "seeds", "train s",
+                  "runs x threads"]
         out += ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
         means: dict[str, dict[str, float]] = {"DART": {}, "plain": {}}
         for policy, runs in sorted(policies.items(), key=lambda kv: (is_peer(kv[0]), kv[0])):
             seeds = sorted(r["seed"] for r in runs)
-            plain = [r for r in plain_rows if (r["tier"], r["tasks"], r["steps"], r["policy"]) == (tier, tasks, steps, policy)
-                     and r["seed"] in seeds]
+            plain = [r for r in plain_rows if r["seed"] in seeds
+                     and (r["tier"], r["tasks"], r["steps"], r["policy"]) == (tier, tasks, steps, policy)]
             for label, rs in (("DART", runs), ("plain", plain)):
                 if sorted(r["seed"] for r in rs) != seeds:
                     out.append(f"| `{policy}` | {label} | " + " | ".join(["n/a"] * (len(task_names) + 5)) + " |")

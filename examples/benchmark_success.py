@@ -237,7 +237,8 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
     full = full_state(policy, args.tier)
     train_cmd = [
         "lerobot-train", *policy_flags(policy, args.steps, clip_dir, args.tier, args.image_size), *extra,
-        "--dataset.repo_id=local/metaworld", f"--dataset.root={dataset_root(args.out, tasks, policy, args.tier, args.expert_noise)}",
+        "--dataset.repo_id=local/metaworld",
+        f"--dataset.root={dataset_root(args.out, tasks, policy, args.tier, args.expert_noise)}",
         f"--steps={args.steps}", f"--batch_size={args.batch_size}", f"--save_freq={args.steps}",
         f"--log_freq={max(args.steps // 20, 10)}", "--num_workers=0", f"--seed={seed}", "--wandb.enable=false",
         f"--output_dir={train_dir}",

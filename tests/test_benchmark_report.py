@@ -436,7 +436,8 @@ def test_expert_noise_table_holds_each_policy_against_its_plain_demo_runs_of_the
     plain = [_row(OURS, 1, 50, 70), _row(OURS, 2, 70, 90), _row("act:lr3e4", 1, 60, 60), _row("act:lr3e4", 2, 80, 80),
              _row("act:lr3e4", 3, 0, 0)]  # seed 3 was not run on DART demos: not averaged in
     dart = [{**_row(OURS, 1, 90, 90), "expert_noise": 0.2}, {**_row(OURS, 2, 70, 90), "expert_noise": 0.2},
-            {**_row("act:lr3e4", 1, 60, 80), "expert_noise": 0.2}, {**_row("act:lr3e4", 2, 60, 80), "expert_noise": 0.2},
+            {**_row("act:lr3e4", 1, 60, 80), "expert_noise": 0.2},
+            {**_row("act:lr3e4", 2, 60, 80), "expert_noise": 0.2},
             {**_row("diffusion", 1, 10, 10), "expert_noise": 0.2}]  # no plain row of its seed: n/a, not a mean
     md = expert_noise_table(dart, plain)
     assert "expert noise 0.2" in md
