@@ -1465,7 +1465,9 @@ The failures above are a closed-loop drift that clean demonstrations never show 
 al., 2017): `python -m lerobot_discrete_policy.metaworld_demos --expert_noise SIGMA` executes the scripted
 expert's hand displacement with Gaussian noise (std SIGMA, actions in [-1, 1]) and records the expert's own clean
 action at every state the noisy execution reached; the same 20 successful demonstrations per task, from the
-same initial states where the noisy episode still succeeds. Every policy trains on the same such dataset.
+same initial states where the noisy episode still succeeds. Every policy trains on the same such dataset. This is
+a way of collecting data, not a policy setting: the headline and the success tables keep the plain
+demonstrations of the protocol.
 
 {expert_noise_table(dart_rows, all_rows)}
 ### What Tier V's cameras show of the goal
