@@ -46,6 +46,9 @@ def main() -> None:
     parser.add_argument("--tasks", required=True, help="the rows' task set, as recorded (e.g. mt10)")
     parser.add_argument("--steps", type=int, required=True, help="the rows' training budget")
     parser.add_argument("--seeds", default=None, help="comma list; default: every matching row")
+    parser.add_argument("--expert_noise", type=float, default=0.0,
+                        help="the rows' demonstrations: 0 = plain, else the DART rows of benchmark_success "
+                             "--expert_noise")
     parser.add_argument("--setting", action="append", required=True,
                         help="NAME=FLAGS: lerobot-eval flags of one inference setting, e.g. "
                              "'ddim5=--policy.num_inference_steps=5'")
@@ -55,12 +58,13 @@ def main() -> None:
 
     rows = [r for r in map(json.loads, args.results.read_text().splitlines())
             if r["policy"] == args.policy and r["tasks"] == args.tasks and r["steps"] == args.steps
+            and r.get("expert_noise", 0.0) == args.expert_noise
             and (args.seeds is None or r["seed"] in {int(s) for s in args.seeds.split(",")})]
     if not rows:
         raise SystemExit(f"No row of {args.results} has policy {args.policy}, tasks {args.tasks}, {args.steps} steps.")
     done = set()
     if args.out.exists():
-        done = {(r["policy"], r["tasks"], r["steps"], r["seed"], r["setting"]) for r in
+        done = {(r["policy"], r["tasks"], r["steps"], r["seed"], r["setting"], r.get("expert_noise", 0.0)) for r in
                 map(json.loads, args.out.read_text().splitlines())}
     env = run_env(args.threads)
     commit = repo_commit()
@@ -71,7 +75,7 @@ def main() -> None:
             continue
         for setting in args.setting:
             name, _, flags = setting.partition("=")
-            if (row["policy"], row["tasks"], row["steps"], row["seed"], name) in done:
+            if (row["policy"], row["tasks"], row["steps"], row["seed"], name, args.expert_noise) in done:
                 continue
             cmd, eval_dir = setting_eval_cmd(row["eval_cmd"], name, shlex.split(flags))
             if eval_dir.exists():  # an interrupted evaluation: lerobot-eval would refuse the folder
@@ -80,7 +84,8 @@ def main() -> None:
             per_task = per_task_success(json.loads((eval_dir / "eval_info.json").read_text()), row["tasks"])
             line = {
                 "tier": row["tier"], "tasks": row["tasks"], "steps": row["steps"], "policy": row["policy"],
-                "seed": row["seed"], "setting": name, "flags": flags, "per_task_success": per_task,
+                "seed": row["seed"], **({"expert_noise": args.expert_noise} if args.expert_noise else {}),
+                "setting": name, "flags": flags, "per_task_success": per_task,
                 "mean_success": sum(per_task.values()) / len(per_task), "recorded_mean_success": row["mean_success"],
                 "eval_s": round(eval_s, 1), "threads": args.threads, "runs_seen": runs_seen,
                 "eval_cmd": shlex.join(cmd),

@@ -1316,6 +1316,8 @@ def main() -> None:
     dart_rows = [r for r in every_row if r.get("expert_noise")]
     all_rows = [r for r in every_row if not r.get("expert_noise")]
     rows = [r for r in all_rows if not r["policy"].startswith(ABLATION_PREFIX)]
+    # Inference settings are held against the success rows of the plain demonstrations.
+    inference_rows = [r for r in _load(RESULTS / "inference_settings.jsonl") if not r.get("expert_noise")]
     speed = _load(RESULTS / "speed.jsonl")
     speed_before = _load(RESULTS / "speed_before.jsonl")
     before_after_md = before_after_table(speed_before, speed)
@@ -1444,10 +1446,10 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 {ab_table(_load(RESULTS / "speed_ab.jsonl"))}
 ### What the inference settings cost in success (same checkpoints, same env seeds)
 
-{inference_settings_table(_load(RESULTS / "inference_settings.jsonl"))}
+{inference_settings_table(inference_rows)}
 #### Success against the execution horizon, ours and the peers
 
-{horizon_table(_load(RESULTS / "inference_settings.jsonl"), all_rows)}
+{horizon_table(inference_rows, all_rows)}
 {before_after_md}
 {profile_md}
 ## Stage-2 objective probe (Tier S MT10 `discrete` seed-1 checkpoint, cached latents, 1 in 10 frames held out)
