@@ -23,7 +23,7 @@ from datetime import datetime
 from pathlib import Path
 
 from provenance import REPO
-from run_layout import legacy_run_folder, run_folder, tier_dir
+from run_layout import legacy_run_folder, row_expert_noise, run_folder, tier_dir
 
 RESULTS = REPO / "examples" / "results"
 FIGURES = REPO / "examples" / "figures"
@@ -435,17 +435,19 @@ def inference_settings_table(rows: list[dict]) -> str:
                 "inference_settings.jsonl`.\n")
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
-        groups.setdefault((r["tier"], r["tasks"], r["steps"], r["policy"], r["setting"], r["flags"]), []).append(r)
+        groups.setdefault((r["tier"], r["tasks"], r["steps"], row_expert_noise(r), r["policy"], r["setting"],
+                           r["flags"]), []).append(r)
     out = ["| checkpoints | setting | lerobot-eval flags | seeds | success per seed (recorded) | mean | recorded mean "
            "| difference | 2 SE |", "|---|---|---|---|---|---|---|---|---|"]
-    for (tier, tasks, steps, policy, setting, flags), group in groups.items():
+    for (tier, tasks, steps, noise, policy, setting, flags), group in groups.items():
         group = sorted(group, key=lambda r: r["seed"])
         diffs = [r["mean_success"] - r["recorded_mean_success"] for r in group]
         mean = statistics.mean(r["mean_success"] for r in group)
         recorded = statistics.mean(r["recorded_mean_success"] for r in group)
         se2 = f"{2 * statistics.stdev(diffs) / len(diffs) ** 0.5:.1f}" if len(diffs) > 1 else "n/a (1 seed)"
         per_seed = ", ".join(f"{r['mean_success']:.0f} ({r['recorded_mean_success']:.0f})" for r in group)
-        out.append(f"| Tier {tier} `{tasks}`, `{policy}`, {steps} steps | {setting} | `{flags or '(none)'}` | "
+        demos = f", DART demos (expert noise {noise:g})" if noise else ""
+        out.append(f"| Tier {tier} `{tasks}`{demos}, `{policy}`, {steps} steps | {setting} | `{flags or '(none)'}` | "
                    f"{','.join(str(r['seed']) for r in group)} | {per_seed} | **{mean:.1f}** | {recorded:.1f} | "
                    f"{mean - recorded:+.1f} | {se2} |")
     out.append("\nDifference: the setting's mean minus the recorded rows' mean over the same seeds; 2 SE from the "
@@ -458,8 +460,12 @@ def inference_settings_table(rows: list[dict]) -> str:
 
 def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
     """Success against how many actions of each chunk run before the next prediction, for every (tier, set,
-    budget) whose checkpoints of `HEADLINE[tier]` and of a peer were both evaluated at other `n_action_steps`
-    (examples/benchmark_inference.py): the recorded rows give the trained value, the settings the others."""
+    budget, demonstrations) whose checkpoints of `HEADLINE[tier]` and of a peer were both evaluated at other
+    `n_action_steps` (examples/benchmark_inference.py): the recorded rows give the trained value, the settings the
+    others."""
+    def run_of(r: dict) -> tuple:
+        return r["tier"], r["tasks"], r["steps"], row_expert_noise(r)
+
     by_set: dict[tuple, dict[tuple, dict[str, list[float]]]] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
     for r in rows:
         horizon = _policy_flag(r["flags"], "n_action_steps")
@@ -470,23 +476,23 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
         other = re.sub(r"--policy\.(n_action_steps|temporal_ensemble_coeff)=\S+", "", r["flags"]).strip()
         if other:  # another setting changed too (e.g. DDIM steps): not a horizon alone
             continue
-        by_set[(r["tier"], r["tasks"], r["steps"])][(horizon, ensembled)][r["policy"]].append(r["mean_success"])
+        by_set[run_of(r)][(horizon, ensembled)][r["policy"]].append(r["mean_success"])
     for key, settings in by_set.items():
-        seeds = {p: {r["seed"] for r in rows if (r["tier"], r["tasks"], r["steps"]) == key and r["policy"] == p}
+        seeds = {p: {r["seed"] for r in rows if run_of(r) == key and r["policy"] == p}
                  for p in {p for v in settings.values() for p in v}}
         for p, s in seeds.items():
-            recorded = [r for r in success_rows if (r["tier"], r["tasks"], r["steps"], r["policy"]) == (*key, p)
-                        and r["seed"] in s]
+            recorded = [r for r in success_rows if run_of(r) == key and r["policy"] == p and r["seed"] in s]
             if recorded:
                 settings[(_policy_flag(recorded[0]["train_cmd"], "n_action_steps"), None)][p] = [
                     r["mean_success"] for r in recorded]
     out = []
-    for (tier, tasks, steps), settings in sorted(by_set.items()):
+    for (tier, tasks, steps, noise), settings in sorted(by_set.items()):
         policies = sorted({p for v in settings.values() for p in v}, key=lambda p: (is_peer(p), p))
         if len(policies) < 2 or policies[0] != HEADLINE[tier]:
             continue
-        out += [f"Tier {tier} `{tasks}`, {steps} steps (mean over seeds; the trained value is the success tables' "
-                "row):", "", "| actions run per prediction | " + " | ".join(f"`{p}`" for p in policies)
+        demos = f", DART demos (expert noise {noise:g})" if noise else ""
+        out += [f"Tier {tier} `{tasks}`, {steps} steps{demos} (mean over seeds; the trained value is the run's own "
+                "success row):", "", "| actions run per prediction | " + " | ".join(f"`{p}`" for p in policies)
                 + f" | `{policies[0]}` minus best peer |", "|---" * (len(policies) + 2) + "|"]
         for (horizon, ensembled) in sorted(settings, key=lambda k: (k[0], k[1] is None, k[1] or "")):
             cells = {p: settings[(horizon, ensembled)].get(p) for p in policies}
@@ -635,7 +641,7 @@ def _row_of_checkpoint(rows: list[dict], checkpoint: str, measured: str) -> dict
         return checkpoint.startswith(f"{folder}/")
 
     own = [r for r in rows if holds(run_folder(tier_dir(r["tier"]), r["tasks"], r["policy"], r["steps"], r["seed"],
-                                               r.get("expert_noise", 0.0)))]
+                                               row_expert_noise(r)))]
     own = own or sorted((r for r in rows if r["date"] <= measured
                          and holds(legacy_run_folder(tier_dir(r["tier"]), r["tasks"], r["policy"], r["seed"]))),
                         key=lambda r: r["date"])[-1:]
@@ -762,7 +768,7 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     for r, run in sorted(measured, key=lambda m: (not success_row_episodes(*m), m[0]["seed"],
                                                   m[1] is not None and is_peer(m[1]["policy"]), m[0]["policy_path"])):
         name = (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`"
-                + (f", DART demos (expert noise {run['expert_noise']:g})" if run.get("expert_noise") else "")
+                + (f", DART demos (expert noise {row_expert_noise(run):g})" if row_expert_noise(run) else "")
                 if run else f"`{r['policy_path']}`")
         outcome = {won: [e for e in r["episodes"] if (e["stage"] == "success") == won] for won in (True, False)}
         closest = " / ".join(median([e["min_radius_cm"] for e in outcome[w] if e["min_radius_cm"] is not None])
@@ -790,7 +796,7 @@ def expert_noise_table(noisy_rows: list[dict], plain_rows: list[dict]) -> str:
                 "harness on DART demonstrations).\n")
     groups: dict[tuple, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for r in noisy_rows:
-        groups[(r["tier"], r["tasks"], r["steps"], r["expert_noise"])][r["policy"]].append(r)
+        groups[(r["tier"], r["tasks"], r["steps"], row_expert_noise(r))][r["policy"]].append(r)
     out = []
     for (tier, tasks, steps, noise), policies in sorted(groups.items()):
         task_names = list(next(iter(policies.values()))[0]["per_task_success"])
@@ -1313,11 +1319,13 @@ def main() -> None:
             shutil.copy(src, dst)
     every_row = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
     # Runs on DART demonstrations have their own table; every other table is about the plain demonstrations.
-    dart_rows = [r for r in every_row if r.get("expert_noise")]
-    all_rows = [r for r in every_row if not r.get("expert_noise")]
+    dart_rows = [r for r in every_row if row_expert_noise(r)]
+    all_rows = [r for r in every_row if not row_expert_noise(r)]
     rows = [r for r in all_rows if not r["policy"].startswith(ABLATION_PREFIX)]
-    # Inference settings are held against the success rows of the plain demonstrations.
-    inference_rows = [r for r in _load(RESULTS / "inference_settings.jsonl") if not r.get("expert_noise")]
+    # Each inference setting is held against the success rows of its checkpoints' own demonstrations.
+    every_inference_row = _load(RESULTS / "inference_settings.jsonl")
+    inference_rows = [r for r in every_inference_row if not row_expert_noise(r)]
+    dart_inference_rows = [r for r in every_inference_row if row_expert_noise(r)]
     speed = _load(RESULTS / "speed.jsonl")
     speed_before = _load(RESULTS / "speed_before.jsonl")
     before_after_md = before_after_table(speed_before, speed)
@@ -1446,7 +1454,7 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 {ab_table(_load(RESULTS / "speed_ab.jsonl"))}
 ### What the inference settings cost in success (same checkpoints, same env seeds)
 
-{inference_settings_table(inference_rows)}
+{inference_settings_table(every_inference_row)}
 #### Success against the execution horizon, ours and the peers
 
 {horizon_table(inference_rows, all_rows)}
@@ -1472,6 +1480,12 @@ a way of collecting data, not a policy setting: the headline and the success tab
 demonstrations of the protocol.
 
 {expert_noise_table(dart_rows, all_rows)}
+#### Success against the execution horizon on DART demonstrations
+
+The same checkpoints evaluated at other `n_action_steps` (`examples/benchmark_inference.py --expert_noise`; the
+per-seed rows are in the inference settings table), beside the plain demonstrations' horizon table above.
+
+{horizon_table(dart_inference_rows, dart_rows)}
 ### What Tier V's cameras show of the goal
 
 {goal_marker_table(_load(RESULTS / "goal_pixels.jsonl"), all_rows)}

@@ -65,7 +65,7 @@ from pathlib import Path
 
 from offline_models import make_random_clip
 from provenance import REPO, machine, repo_commit, utc_stamp
-from run_layout import demos_suffix, legacy_run_folder, run_folder
+from run_layout import demos_suffix, legacy_run_folder, row_expert_noise, run_folder
 
 from lerobot_discrete_policy.metaworld_demos import resolve_groups, resolve_tasks
 
@@ -219,7 +219,7 @@ def row_run_folder(out: Path, row: dict) -> Path | None:
     """The run folder of a results.jsonl row: `run_folder`, or the folder of the layout before the budget was part
     of it (`<tasks>/<name>/seed<N>`) when its train_done.json records the row's own training command (a later run
     of the same set, name and seed at another budget reused that folder). None when neither holds this run."""
-    folder = run_folder(out, row["tasks"], row["policy"], row["steps"], row["seed"], row.get("expert_noise", 0.0))
+    folder = run_folder(out, row["tasks"], row["policy"], row["steps"], row["seed"], row_expert_noise(row))
     if folder.is_dir():
         return folder
     legacy = legacy_run_folder(out, row["tasks"], row["policy"], row["seed"])
@@ -350,7 +350,7 @@ def main() -> None:
     results = args.out / "results.jsonl"
     done = set()
     if results.exists():
-        done = {(r["tasks"], r["policy"], r["seed"], r["steps"], r.get("expert_noise", 0.0))
+        done = {(r["tasks"], r["policy"], r["seed"], r["steps"], row_expert_noise(r))
                 for r in map(json.loads, results.open())}
     runs = []
     for tasks in args.tasks:

@@ -16,6 +16,12 @@ def demos_suffix(expert_noise: float) -> str:
     return f"_expertnoise{expert_noise:g}" if expert_noise else ""
 
 
+def row_expert_noise(row: dict) -> float:
+    """The expert noise of the demonstrations a results row trained on: 0 (the protocol's plain demonstrations)
+    where the row has no `expert_noise` field, as every row written before DART existed."""
+    return row.get("expert_noise", 0.0)
+
+
 def run_folder(out: Path, tasks: str, name: str, steps: int, seed: int, expert_noise: float = 0.0) -> Path:
     """Where one run's training, evaluation and logs live. The budget is part of it: a set trained at two budgets
     (equal updates per task) keeps both runs; so are the demonstrations (`expert_noise`)."""

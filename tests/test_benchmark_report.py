@@ -126,6 +126,11 @@ def test_inference_settings_pair_each_seed_with_its_recorded_evaluation():
             "70 (75), 72 (71), 80 (83) | **74.0** | 76.3 | -2.3 | 3.5 |") in md
     assert "| ddim10 | `(none)` | 1 | 75 (75) | **75.0** | 75.0 | +0.0 | n/a (1 seed) |" in md
     assert "Not measured yet" in inference_settings_table([])
+    dart = inference_settings_table(rows + [{**line(1, "ddim5", "--policy.num_inference_steps=5", 60, 65),
+                                             "expert_noise": 0.2}])
+    assert ("| Tier S `mt10`, DART demos (expert noise 0.2), `discrete:x0_s1half`, 4000 steps | ddim5 | "
+            "`--policy.num_inference_steps=5` | 1 | 60 (65) |") in dart
+    assert "| 1,2,3 | 70 (75), 72 (71), 80 (83) | **74.0** |" in dart
 
 
 def test_embodiment_table_shows_expert_and_policies_per_task():
@@ -412,6 +417,17 @@ def test_horizon_table_holds_ours_against_the_peers_at_each_number_of_actions_ru
     # the trained horizon is the success rows of the seeds measured at other horizons (seed 3 was not)
     assert "| 8 | 85.0 (2 seeds) | 70.0 (2 seeds) | +15.0 |" in md
     assert "Not measured yet" in horizon_table([], recorded)
+
+    # DART checkpoints of the same seeds: their own table, against their own success rows, never mixed in
+    dart = {"expert_noise": 0.2}
+    dart_recorded = [{**r, **dart, "mean_success": r["mean_success"] - 10} for r in recorded]
+    both = rows + [{**line(OURS, 1, "--policy.n_action_steps=4", 50), **dart},
+                   {**line("act", 1, "--policy.n_action_steps=4", 40), **dart}]
+    md = horizon_table(both, recorded + dart_recorded)
+    plain, _, noisy = md.partition("DART demos (expert noise 0.2)")
+    assert "| 4 | 85.0 (2 seeds) | 85.0 (2 seeds) | +0.0 |" in plain
+    assert "| 4 | 50.0 (1 seeds) | 40.0 (1 seeds) | +10.0 |" in noisy
+    assert "| 8 | 70.0 (1 seeds) | 60.0 (1 seeds) | +10.0 |" in noisy
 
 
 def test_assembly_failure_table_counts_the_stages_and_checks_the_rollout_against_lerobot_eval():
