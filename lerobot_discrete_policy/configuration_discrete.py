@@ -120,7 +120,9 @@ class DiscreteConfig(PreTrainedConfig):
         training_stage: `both`: one `lerobot-train` run, the first `vqvae_steps` optimizer steps train the VQ-VAE
             and observation encoders, the rest the latent diffusion model with them frozen. `vqvae`: stage 1 only.
             `diffusion`: stage 2 only, starting from a stage-1 checkpoint given with `--policy.path`.
-        vqvae_steps: Stage-1 optimizer steps when `training_stage=both`.
+        vqvae_steps: Stage-1 optimizer steps when `training_stage=both`. Stage 2 must start before `--steps`
+            (`lerobot-train` refuses a run whose latent diffusion model would never train); the default 20 000
+            is for LeRobot's 100 000 steps.
         denoiser_start_step: With `training_stage=both`, the optimizer step at which the latent diffusion model
             starts training, or None for `vqvae_steps` (the paper: stage 2 starts when stage 1 ends). An earlier
             step makes the stages overlap: up to `vqvae_steps` one step trains both, the denoiser on the VQ-VAE's

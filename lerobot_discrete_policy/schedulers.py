@@ -98,6 +98,15 @@ class DiscreteTwoStageSchedulerConfig(LRSchedulerConfig):
     def build(self, optimizer: Optimizer, num_training_steps: int) -> LambdaLR:
         if self.stage1_decay not in STAGE1_LR_DECAYS:
             raise ValueError(f"stage1_decay={self.stage1_decay!r} must be one of {STAGE1_LR_DECAYS}.")
+        start = denoiser_start(self.vqvae_steps, self.denoiser_start_step)
+        if self.training_stage == "both" and start >= num_training_steps:
+            # Caught here because the scheduler is the one place that sees both the stage split and `--steps`.
+            raise ValueError(
+                f"training_stage='both' with vqvae_steps={self.vqvae_steps} (stage 2 starts at step {start}) and "
+                f"--steps={num_training_steps}: the latent diffusion model would never train. Set "
+                f"--policy.vqvae_steps below --steps (the paper trains stage 2 after stage 1), or "
+                "--policy.training_stage=vqvae to train the VQ-VAE alone."
+            )
         lambdas = []
         for i, group in enumerate(optimizer.param_groups):
             if group.get("stage") not in (1, 2):

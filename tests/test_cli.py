@@ -21,7 +21,8 @@ FAKE_HUB = Path(__file__).parent / "fake_hub"
 CAMERAS = ["observation.images.left", "observation.images.right"]
 
 
-def run(cmd: list[str], env_extra: dict | None = None, timeout: int = 900) -> str:
+def run(cmd: list[str], env_extra: dict | None = None, timeout: int = 900, refused: bool = False) -> str:
+    """`cmd`'s output; it must exit 0, or with `refused` exit non-zero."""
     # The CLIs installed next to this interpreter, whether or not its environment is activated.
     path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl", "PATH": path, **(env_extra or {})}
@@ -34,7 +35,10 @@ def run(cmd: list[str], env_extra: dict | None = None, timeout: int = 900) -> st
         os.killpg(proc.pid, signal.SIGKILL)
         out, _ = proc.communicate()
         pytest.fail(f"{' '.join(cmd)} still running after {timeout} s, killed:\n{out[-6000:]}")
-    assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{out[-6000:]}"
+    if refused:
+        assert proc.returncode != 0, f"{' '.join(cmd)} was expected to be refused:\n{out[-6000:]}"
+    else:
+        assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{out[-6000:]}"
     return out
 
 
@@ -61,6 +65,14 @@ def train(out: Path, dataset: Path, text_encoder: str, steps: int, vqvae_steps: 
          "--save_freq=2", "--log_freq=1", f"--output_dir={out}", "--num_workers=0", "--wandb.enable=false",
          "--seed=3", *extra]
     )
+
+
+def test_a_run_whose_stage_2_never_starts_is_refused_before_training(tmp_path, dataset, text_encoder_path):
+    out = run(["lerobot-train", *tiny_cli_flags(text_encoder_path, 4),
+               "--dataset.repo_id=local/synthetic", f"--dataset.root={dataset}", "--steps=4", "--batch_size=4",
+               f"--output_dir={tmp_path / 'train'}", "--num_workers=0", "--wandb.enable=false"], refused=True)
+    assert "vqvae_steps=4 (stage 2 starts at step 4) and --steps=4: the latent diffusion model would never" in out
+    assert "step:" not in out and not (tmp_path / "train" / "checkpoints").exists()
 
 
 def test_train_both_stages_then_resume_matches_uninterrupted_run(tmp_path, dataset, text_encoder_path):

@@ -62,10 +62,16 @@ def test_policy_averages_stage_2_only_and_predicts_with_the_average(text_encoder
 
     policy.eval()
     noise = torch.randn(3, cfg.n_latent, cfg.latent_dim, generator=torch.Generator().manual_seed(0))
+    # The denoiser's latents before the snap: a few steps of training may leave both on the same codes (and so the
+    # same actions), which then depends on the weights' random init, i.e. on the tests run before this one.
+    sampled = []
+    snap = policy.vqvae.quantizer.snap
+    policy.vqvae.quantizer.snap = lambda z_h: (sampled.append(z_h), snap(z_h))[1]
     with_ema = policy.predict_action_chunk(batch, noise=noise)
     policy.denoiser_ema = None
-    with_live = policy.predict_action_chunk(batch, noise=noise)
-    assert not torch.equal(with_ema, with_live)  # the average lags the live weights
+    policy.predict_action_chunk(batch, noise=noise)
+    assert not torch.equal(*sampled)  # the average lags the live weights
+    del policy.vqvae.quantizer.snap
     policy._stage2_modules().load_state_dict(ema.module.state_dict())
     assert torch.equal(policy.predict_action_chunk(batch, noise=noise), with_ema)
 

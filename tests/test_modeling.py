@@ -60,7 +60,10 @@ def test_temporal_ensembling_averages_every_chunk_that_covers_the_step(text_enco
 def _train_steps(policy, batch, n, after_forward=None):
     """`n` optimizer steps with a fresh optimizer and schedule; `after_forward()` runs between each loss and its step."""
     opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-2)
-    sched = dataclasses.replace(policy.config.get_scheduler_preset(), num_warmup_steps=0).build(opt, n)
+    # A horizon past the stage split: the scheduler refuses a run whose stage 2 never starts, and these tests train
+    # a stage-1 stretch in one call and go on in the next.
+    horizon = max(n, policy.config.vqvae_steps + 1)
+    sched = dataclasses.replace(policy.config.get_scheduler_preset(), num_warmup_steps=0).build(opt, horizon)
     logs = []
     for _ in range(n):
         policy.train()

@@ -75,6 +75,15 @@ def test_unknown_stage1_decay_is_refused():
         DiscreteTwoStageSchedulerConfig(stage1_decay="linear").build(_optimizer(), 10)
 
 
+def test_a_run_whose_stage_2_would_never_start_is_refused_before_training():
+    for vqvae_steps, steps in ((10, 10), (20_000, 5_000)):
+        with pytest.raises(ValueError, match=f"vqvae_steps={vqvae_steps} .* and --steps={steps}: the latent diffusion"):
+            DiscreteTwoStageSchedulerConfig(training_stage="both", vqvae_steps=vqvae_steps).build(_optimizer(), steps)
+    # stage 1 to the end is fine when the stages overlap from an earlier start, or with stage 1 alone
+    DiscreteTwoStageSchedulerConfig(training_stage="both", vqvae_steps=10, denoiser_start_step=5).build(_optimizer(), 10)
+    DiscreteTwoStageSchedulerConfig(training_stage="vqvae", vqvae_steps=10).build(_optimizer(), 10)
+
+
 def test_policy_config_passes_its_stage1_decay_to_the_scheduler():
     preset = DiscreteConfig(vqvae_steps=7, scheduler_stage1_decay="cosine").get_scheduler_preset()
     assert (preset.stage1_decay, preset.vqvae_steps) == ("cosine", 7)
