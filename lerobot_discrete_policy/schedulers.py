@@ -104,7 +104,7 @@ class DiscreteTwoStageSchedulerConfig(LRSchedulerConfig):
             raise ValueError(
                 f"training_stage='both' with vqvae_steps={self.vqvae_steps} (stage 2 starts at step {start}) and "
                 f"--steps={num_training_steps}: the latent diffusion model would never train. Set "
-                f"--policy.vqvae_steps below --steps (the paper trains stage 2 after stage 1), or "
+                "--policy.vqvae_steps below --steps (the paper trains stage 2 after stage 1), or "
                 "--policy.training_stage=vqvae to train the VQ-VAE alone."
             )
         lambdas = []

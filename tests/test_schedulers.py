@@ -80,7 +80,8 @@ def test_a_run_whose_stage_2_would_never_start_is_refused_before_training():
         with pytest.raises(ValueError, match=f"vqvae_steps={vqvae_steps} .* and --steps={steps}: the latent diffusion"):
             DiscreteTwoStageSchedulerConfig(training_stage="both", vqvae_steps=vqvae_steps).build(_optimizer(), steps)
     # stage 1 to the end is fine when the stages overlap from an earlier start, or with stage 1 alone
-    DiscreteTwoStageSchedulerConfig(training_stage="both", vqvae_steps=10, denoiser_start_step=5).build(_optimizer(), 10)
+    overlapping = DiscreteTwoStageSchedulerConfig(training_stage="both", vqvae_steps=10, denoiser_start_step=5)
+    overlapping.build(_optimizer(), 10)
     DiscreteTwoStageSchedulerConfig(training_stage="vqvae", vqvae_steps=10).build(_optimizer(), 10)
 
 
