@@ -26,7 +26,7 @@ from pathlib import Path
 
 from benchmark_success import per_task_success, row_run_folder, run_env, run_logged
 from provenance import REPO, machine, repo_commit, utc_stamp
-from run_layout import row_expert_noise
+from run_layout import demos_label, row_expert_noise
 
 
 def setting_eval_cmd(eval_cmd: str, name: str, flags: list[str]) -> tuple[list[str], Path]:
@@ -62,9 +62,8 @@ def main() -> None:
             and row_expert_noise(r) == args.expert_noise
             and (args.seeds is None or r["seed"] in {int(s) for s in args.seeds.split(",")})]
     if not rows:
-        demos = f"DART demos (expert noise {args.expert_noise:g})" if args.expert_noise else "plain demos"
         raise SystemExit(f"No row of {args.results} has policy {args.policy}, tasks {args.tasks}, {args.steps} steps, "
-                         f"{demos}" + (f", seeds {args.seeds}" if args.seeds else "") + ".")
+                         f"{demos_label(args.expert_noise)}" + (f", seeds {args.seeds}" if args.seeds else "") + ".")
     done = set()
     if args.out.exists():
         done = {(r["policy"], r["tasks"], r["steps"], r["seed"], r["setting"], row_expert_noise(r)) for r in

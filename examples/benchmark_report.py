@@ -23,7 +23,7 @@ from datetime import datetime
 from pathlib import Path
 
 from provenance import REPO
-from run_layout import legacy_run_folder, row_expert_noise, run_folder, tier_dir
+from run_layout import demos_label, legacy_run_folder, row_expert_noise, run_folder, tier_dir
 
 RESULTS = REPO / "examples" / "results"
 FIGURES = REPO / "examples" / "figures"
@@ -446,7 +446,7 @@ def inference_settings_table(rows: list[dict]) -> str:
         recorded = statistics.mean(r["recorded_mean_success"] for r in group)
         se2 = f"{2 * statistics.stdev(diffs) / len(diffs) ** 0.5:.1f}" if len(diffs) > 1 else "n/a (1 seed)"
         per_seed = ", ".join(f"{r['mean_success']:.0f} ({r['recorded_mean_success']:.0f})" for r in group)
-        demos = f", DART demos (expert noise {noise:g})" if noise else ""
+        demos = f", {demos_label(noise)}" if noise else ""
         out.append(f"| Tier {tier} `{tasks}`{demos}, `{policy}`, {steps} steps | {setting} | `{flags or '(none)'}` | "
                    f"{','.join(str(r['seed']) for r in group)} | {per_seed} | **{mean:.1f}** | {recorded:.1f} | "
                    f"{mean - recorded:+.1f} | {se2} |")
@@ -490,9 +490,9 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
         policies = sorted({p for v in settings.values() for p in v}, key=lambda p: (is_peer(p), p))
         if len(policies) < 2 or policies[0] != HEADLINE[tier]:
             continue
-        demos = f", DART demos (expert noise {noise:g})" if noise else ""
-        out += [f"Tier {tier} `{tasks}`, {steps} steps{demos} (mean over seeds; the trained value is the run's own "
-                "success row):", "", "| actions run per prediction | " + " | ".join(f"`{p}`" for p in policies)
+        demos = f", {demos_label(noise)}" if noise else ""
+        out += [f"Tier {tier} `{tasks}`, {steps} steps{demos}; mean over seeds, the trained value is the run's own "
+                "success row:", "", "| actions run per prediction | " + " | ".join(f"`{p}`" for p in policies)
                 + f" | `{policies[0]}` minus best peer |", "|---" * (len(policies) + 2) + "|"]
         for (horizon, ensembled) in sorted(settings, key=lambda k: (k[0], k[1] is None, k[1] or "")):
             cells = {p: settings[(horizon, ensembled)].get(p) for p in policies}
@@ -768,7 +768,7 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     for r, run in sorted(measured, key=lambda m: (not success_row_episodes(*m), m[0]["seed"],
                                                   m[1] is not None and is_peer(m[1]["policy"]), m[0]["policy_path"])):
         name = (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`"
-                + (f", DART demos (expert noise {row_expert_noise(run):g})" if row_expert_noise(run) else "")
+                + (f", {demos_label(row_expert_noise(run))}" if row_expert_noise(run) else "")
                 if run else f"`{r['policy_path']}`")
         outcome = {won: [e for e in r["episodes"] if (e["stage"] == "success") == won] for won in (True, False)}
         closest = " / ".join(median([e["min_radius_cm"] for e in outcome[w] if e["min_radius_cm"] is not None])

@@ -16,6 +16,11 @@ def demos_suffix(expert_noise: float) -> str:
     return f"_expertnoise{expert_noise:g}" if expert_noise else ""
 
 
+def demos_label(expert_noise: float) -> str:
+    """How tables and messages name the demonstrations a run trained on."""
+    return f"DART demos (expert noise {expert_noise:g})" if expert_noise else "plain demos"
+
+
 def row_expert_noise(row: dict) -> float:
     """The expert noise of the demonstrations a results row trained on: 0 (the protocol's plain demonstrations)
     where the row has no `expert_noise` field, as every row written before DART existed."""

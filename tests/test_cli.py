@@ -213,6 +213,11 @@ def test_state_only_train_then_lerobot_eval_without_cameras(tmp_path, text_encod
     assert measured["eval_cmd"] == shlex.join([*cmd[:-1], f"--output_dir={run_dir / 'eval_amp'}",
                                                "--policy.use_amp=true"])
     assert json.loads((run_dir / "eval_amp" / "eval_info.json").read_text())["overall"]["n_episodes"] == 4
+    # The row trained on plain demonstrations: asking for DART ones names what was looked for.
+    out = run([sys.executable, script, f"--results={bench / 'results.jsonl'}", "--policy=discrete",
+               "--tasks=reach-v3,drawer-close-v3", "--steps=3", "--expert_noise=0.2", "--setting=amp=",
+               f"--out={settings}"], refused=True)
+    assert "3 steps, DART demos (expert noise 0.2)." in out
     # The same checkpoint and dataset through the per-task error diagnostic of BENCHMARKS.md.
     script = str(Path(__file__).resolve().parents[1] / "examples" / "error_per_task.py")
     errors = tmp_path / "errors.jsonl"
