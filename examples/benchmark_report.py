@@ -673,7 +673,7 @@ def action_dims(row: dict) -> str:
 
 def error_table(rows: list[dict], success_rows: list[dict]) -> str:
     """Per task, the runs' success beside where their actions go wrong (examples/error_per_task.py), averaged over
-    the measured seeds of each (task set, policy, budget)."""
+    the measured seeds of each (task set, policy, budget, demonstrations)."""
     if not rows:
         return ("Not measured yet: `python examples/error_per_task.py --policy_path <run>/checkpoints/last/"
                 "pretrained_model --tasks <set> --dataset_root <its dataset> --out examples/results/error_per_task.jsonl`.\n")
@@ -682,7 +682,7 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
     for r in rows:
         run = _row_of_checkpoint(success_rows, r["checkpoint"], r["date"])
         if run is not None:
-            groups[(run["tier"], run["tasks"], run["policy"], run["steps"])].append((r, run))
+            groups[(run["tier"], run["tasks"], run["policy"], run["steps"], row_expert_noise(run))].append((r, run))
         else:
             unscored.append(r)
     out = ["Each run's training frames (every n-th), L1 in normalized action units over the chunk's real steps: "
@@ -693,9 +693,10 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
            "abrupt experts give chunks whose switch times the codes must carry). "
            "Success: the same runs' rows in the success tables. Tasks in order of stage-1 L1, worst first.", ""]
     recon_all, success_all = [], []
-    for (tier, tasks, policy, steps), pairs in sorted(groups.items()):
+    for (tier, tasks, policy, steps, noise), pairs in sorted(groups.items()):
         seeds = ",".join(str(run["seed"]) for _, run in sorted(pairs, key=lambda p: p[1]["seed"]))
-        out += [f"Tier {tier} `{tasks}`, {steps} steps, `{policy}`, seeds {seeds}:", "",
+        demos = f", {demos_label(noise)}" if noise else ""
+        out += [f"Tier {tier} `{tasks}`, {steps} steps{demos}, `{policy}`, seeds {seeds}:", "",
                 f"| task | success % | stage-1 L1 | stage-1 L1 per dim ({action_dims(pairs[0][0])}) | policy L1 | codes equal "
                 "| demo step change per dim |", "|---|---|---|---|---|---|---|"]
         task_names = sorted(pairs[0][0]["per_task"], key=lambda t: -statistics.mean(

@@ -496,6 +496,14 @@ def test_error_table_puts_each_tasks_errors_beside_the_success_of_the_same_runs(
                      "| reach-v3 | 70 | 0.150 | 0.15, 0.15, 0.15, 0.00 | 0.300 | 50 % | n/a (not recorded) |"]
     assert "rank correlation" not in md  # two cells are too few to rank
     assert "Not measured yet" in error_table([], success)
+    # a run on DART demonstrations of the same policy, set, budget and seed is its own table, not averaged in
+    dart_run = {**success[0], "expert_noise": 0.2, "per_task_success": {"reach-v3": 100, "push-v3": 40}}
+    dart = {**measured(1, 0.9, 0.9), "checkpoint": "outputs/bench/tier_s/reach-v3+push-v3_expertnoise0.2/"
+            "discrete:x0/10steps/seed1/train/x"}
+    md = error_table([measured(1, 0.1, 0.3), dart], [*success, dart_run])
+    assert "Tier S `reach-v3,push-v3`, 10 steps, `discrete:x0`, seeds 1:" in md
+    assert "Tier S `reach-v3,push-v3`, 10 steps, DART demos (expert noise 0.2), `discrete:x0`, seeds 1:" in md
+    assert "| push-v3 | 0 | 0.300 |" in md and "| push-v3 | 40 | 0.900 |" in md
 
 
 def test_goal_marker_table_puts_the_markers_pixels_beside_the_best_peers_and_the_headlines_tier_v_success():
