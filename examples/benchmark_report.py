@@ -1466,7 +1466,7 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 {probe_table(_load(RESULTS / "stage2_probe.jsonl"))}
 ## Where our actions go wrong, per task (stage 1 vs stage 2)
 
-{error_table(_load(RESULTS / "error_per_task.jsonl"), all_rows)}
+{error_table(_load(RESULTS / "error_per_task.jsonl"), every_row)}
 ### How assembly-v3 fails in closed loop
 
 {assembly_failure_table(_load(RESULTS / "assembly_failures.jsonl"), every_row)}
@@ -1478,7 +1478,8 @@ expert's hand displacement with Gaussian noise (std SIGMA, actions in [-1, 1]) a
 action at every state the noisy execution reached; the same 20 successful demonstrations per task, from the
 same initial states where the noisy episode still succeeds. Every policy trains on the same such dataset. This is
 a way of collecting data, not a policy setting: the headline and the success tables keep the plain
-demonstrations of the protocol.
+demonstrations of the protocol. Where the DART checkpoints' actions go wrong on their own training frames: the
+tables marked DART in "Where our actions go wrong, per task" above.
 
 {expert_noise_table(dart_rows, all_rows)}
 #### Success against the execution horizon on DART demonstrations
