@@ -426,6 +426,11 @@ def ab_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def demos_clause(expert_noise: float) -> str:
+    """What a table's title adds for runs on DART demonstrations; nothing for the protocol's plain ones."""
+    return f", {demos_label(expert_noise)}" if expert_noise else ""
+
+
 def inference_settings_table(rows: list[dict]) -> str:
     """Success of the same checkpoints under other inference settings (examples/benchmark_inference.py), each seed
     paired with its own recorded evaluation (same weights, same env seeds)."""
@@ -446,7 +451,7 @@ def inference_settings_table(rows: list[dict]) -> str:
         recorded = statistics.mean(r["recorded_mean_success"] for r in group)
         se2 = f"{2 * statistics.stdev(diffs) / len(diffs) ** 0.5:.1f}" if len(diffs) > 1 else "n/a (1 seed)"
         per_seed = ", ".join(f"{r['mean_success']:.0f} ({r['recorded_mean_success']:.0f})" for r in group)
-        demos = f", {demos_label(noise)}" if noise else ""
+        demos = demos_clause(noise)
         out.append(f"| Tier {tier} `{tasks}`{demos}, `{policy}`, {steps} steps | {setting} | `{flags or '(none)'}` | "
                    f"{','.join(str(r['seed']) for r in group)} | {per_seed} | **{mean:.1f}** | {recorded:.1f} | "
                    f"{mean - recorded:+.1f} | {se2} |")
@@ -490,7 +495,7 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
         policies = sorted({p for v in settings.values() for p in v}, key=lambda p: (is_peer(p), p))
         if len(policies) < 2 or policies[0] != HEADLINE[tier]:
             continue
-        demos = f", {demos_label(noise)}" if noise else ""
+        demos = demos_clause(noise)
         out += [f"Tier {tier} `{tasks}`, {steps} steps{demos}; mean over seeds, the trained value is the run's own "
                 "success row:", "", "| actions run per prediction | " + " | ".join(f"`{p}`" for p in policies)
                 + f" | `{policies[0]}` minus best peer |", "|---" * (len(policies) + 2) + "|"]
@@ -695,7 +700,7 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
     recon_all, success_all = [], []
     for (tier, tasks, policy, steps, noise), pairs in sorted(groups.items()):
         seeds = ",".join(str(run["seed"]) for _, run in sorted(pairs, key=lambda p: p[1]["seed"]))
-        demos = f", {demos_label(noise)}" if noise else ""
+        demos = demos_clause(noise)
         out += [f"Tier {tier} `{tasks}`, {steps} steps{demos}, `{policy}`, seeds {seeds}:", "",
                 f"| task | success % | stage-1 L1 | stage-1 L1 per dim ({action_dims(pairs[0][0])}) | policy L1 | codes equal "
                 "| demo step change per dim |", "|---|---|---|---|---|---|---|"]
@@ -769,7 +774,7 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     for r, run in sorted(measured, key=lambda m: (not success_row_episodes(*m), m[0]["seed"],
                                                   m[1] is not None and is_peer(m[1]["policy"]), m[0]["policy_path"])):
         name = (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`"
-                + (f", {demos_label(row_expert_noise(run))}" if row_expert_noise(run) else "")
+                + demos_clause(row_expert_noise(run))
                 if run else f"`{r['policy_path']}`")
         outcome = {won: [e for e in r["episodes"] if (e["stage"] == "success") == won] for won in (True, False)}
         closest = " / ".join(median([e["min_radius_cm"] for e in outcome[w] if e["min_radius_cm"] is not None])
