@@ -64,6 +64,8 @@ PEER_NOTES = {
                                    "steps: stage 1's L1 still falls at the half-way switch",
     "discrete:x0_s1half_sep_lr1e3": "as `discrete:x0_s1half_sep` + `--policy.optimizer_lr=1e-3` (stage 1 and the "
                                     "copied encoder at the denoiser's rate, not 3e-4)",
+    "discrete:x0_s1third_sep_lr1e3": "as `discrete:x0_s1half_sep_lr1e3` with `--policy.vqvae_steps` a third of the "
+                                     "steps: stage 2's codes, not stage 1's L1, limit `medium` (error tables)",
     "discrete:x0_s1twothirds_flat_sep_lr1e3": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.optimizer_lr=1e-3` "
                                               "(stage 1 and the copied encoder at the denoiser's rate, not 3e-4: "
                                               "Tier S's headline change, on cameras)",
@@ -133,6 +135,7 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1half_sep": "discrete:x0_s1half",
                  "discrete:x0_s1twothirds_sep": "discrete:x0_s1half_sep",
                  "discrete:x0_s1half_sep_lr1e3": "discrete:x0_s1half_sep",
+                 "discrete:x0_s1third_sep_lr1e3": "discrete:x0_s1half_sep_lr1e3",
                  "discrete:x0_s1twothirds_flat_sep_enclr": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_enclr1e4": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_s1cos": "discrete:x0_s1twothirds_flat_sep",
