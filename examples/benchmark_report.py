@@ -65,7 +65,8 @@ PEER_NOTES = {
     "discrete:x0_s1half_sep_lr1e3": "as `discrete:x0_s1half_sep` + `--policy.optimizer_lr=1e-3` (stage 1 and the "
                                     "copied encoder at the denoiser's rate, not 3e-4)",
     "discrete:x0_s1third_sep_lr1e3": "as `discrete:x0_s1half_sep_lr1e3` with `--policy.vqvae_steps` a third of the "
-                                     "steps: stage 2's codes, not stage 1's L1, limit `medium` (error tables)",
+                                     "steps, so stage 2 gets two thirds (tried because on `medium` the error "
+                                     "tables show stage 2's codes, not stage 1's L1, limiting)",
     "discrete:x0_s1twothirds_flat_sep_lr1e3": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.optimizer_lr=1e-3` "
                                               "(stage 1 and the copied encoder at the denoiser's rate, not 3e-4: "
                                               "Tier S's headline change, on cameras)",
