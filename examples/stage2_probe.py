@@ -54,6 +54,7 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=3, help="use every n-th frame")
     parser.add_argument("--prediction_types", default="epsilon,sample")
     parser.add_argument("--clip_x0", type=float, default=None, help="clip DDIM's x_0 estimate to [-R, R]")
+    parser.add_argument("--unet_down_dims", help="the fresh denoisers' UNet widths, e.g. 128,256,512 (default: the checkpoint's)")
     parser.add_argument("--out", type=Path, help="append one JSON line per objective here (BENCHMARKS.md reads it)")
     args = parser.parse_args()
     torch.manual_seed(0)
@@ -71,10 +72,16 @@ def main() -> None:
     cond, z, codes, actions, tokens = map(torch.cat, (cond, z, codes, actions, tokens))
     held = torch.arange(len(cond)) % 10 == 0
     train_idx, test_idx = torch.where(~held)[0], torch.where(held)[0][:256]
-    print(f"{len(cond)} frames cached ({int(held.sum())} held out)")
+    with torch.no_grad():
+        own = policy._inference_stage2_modules()["latent_diffusion"].sample(cond[test_idx])
+        checkpoint_agreement = round((policy.vqvae.quantizer.nearest_code(own) == codes[test_idx]).float().mean().item(), 4)
+    print(f"{len(cond)} frames cached ({int(held.sum())} held out); the checkpoint's own denoiser: held-out codes "
+          f"equal to the encoder's {checkpoint_agreement:.1%}")
     for prediction_type in args.prediction_types.split(","):
         c = copy.deepcopy(cfg)
         c.prediction_type = prediction_type
+        if args.unet_down_dims:
+            c.unet_down_dims = tuple(int(d) for d in args.unet_down_dims.split(","))
         model = LatentDiffusion(c, cond.shape[1])
         if args.clip_x0 is not None:
             model.noise_scheduler.register_to_config(clip_sample=True, clip_sample_range=args.clip_x0)
@@ -92,9 +99,15 @@ def main() -> None:
             z_h = model.sample(cond[test_idx])
             snapped = policy.vqvae.quantizer.nearest_code(z_h)
             pred = policy.vqvae.decoder(policy.vqvae.quantizer.snap(z_h), tokens[test_idx])
+            # Fit against generalization: the same measure on frames it trained on.
+            fit_idx = train_idx[:256]
+            fit_agreement = (policy.vqvae.quantizer.nearest_code(model.sample(cond[fit_idx])) == codes[fit_idx])
         row = {"prediction_type": prediction_type, "clip_x0": args.clip_x0, "steps": args.steps, "batch_size": args.batch_size, "lr": args.lr,
+               "unet_down_dims": list(c.unet_down_dims), "policy_path": args.policy_path,
                "last_loss": round(loss.item(), 4),
                "code_agreement": round((snapped == codes[test_idx]).float().mean().item(), 4),
+               "train_code_agreement": round(fit_agreement.float().mean().item(), 4),
+               "checkpoint_code_agreement": checkpoint_agreement,
                "action_l1": round((pred - actions[test_idx]).abs().mean().item(), 4),
                "zero_action_l1": round(actions[test_idx].abs().mean().item(), 4),
                "z_h_std": round(z_h.std().item(), 3), "code_std": round(z[test_idx].std().item(), 3),
@@ -104,7 +117,8 @@ def main() -> None:
             with args.out.open("a") as f:
                 f.write(json.dumps(row) + "\n")
         print(f"{prediction_type:8s} {args.steps} steps ({time.perf_counter() - start:.0f} s): last loss {loss.item():.3f}; "
-              f"held-out codes equal to the encoder's {(snapped == codes[test_idx]).float().mean():.1%}; action L1 "
+              f"held-out codes equal to the encoder's {(snapped == codes[test_idx]).float().mean():.1%} "
+              f"(training frames: {fit_agreement.float().mean():.1%}); action L1 "
               f"{(pred - actions[test_idx]).abs().mean():.3f} (zeros: {actions[test_idx].abs().mean():.3f}); "
               f"z_h std {z_h.std():.2f} (codes: {z[test_idx].std():.2f})", flush=True)
 

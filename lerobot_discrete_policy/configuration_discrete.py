@@ -16,6 +16,7 @@ from .schedulers import STAGE1_LR_DECAYS, DiscreteTwoStageSchedulerConfig
 TRAINING_STAGES = ("both", "vqvae", "diffusion")
 UNSEEN_INSTRUCTION_MODES = ("warn", "error")
 DENOISER_IMAGE_CONDITIONS = ("mean", "flatten")
+DDIM_TIMESTEP_SPACINGS = ("leading", "trailing", "linspace")
 VISION_BACKBONES = (
     "efficientnet_b0",
     "efficientnet_b1",
@@ -102,6 +103,12 @@ class DiscreteConfig(PreTrainedConfig):
         use_film_scale_modulation: FiLM in the UNet modulates scale and bias (False: bias only).
         num_train_timesteps: DDIM training timesteps.
         num_inference_steps: DDIM denoising steps per predicted chunk.
+        ddim_timestep_spacing: Which training timesteps the `num_inference_steps` DDIM steps visit (diffusers'
+            `timestep_spacing`). `leading` (diffusers' default): 90, 80, ..., 0 for 10 of 100, so the first step
+            reads pure noise as if it were timestep 90, which still holds some signal (Lin et al. 2024, "Common
+            Diffusion Noise Schedules and Sample Steps are Flawed"). `trailing`: 99, 89, ..., 9, the first step at
+            the last training timestep, where training saw pure noise; `linspace`: evenly from 99 to 0. An
+            inference setting: `lerobot-eval --policy.ddim_timestep_spacing=trailing` on any checkpoint.
         int8_inference: Run the denoiser's convolutions in int8 at inference on CPU (weights quantized per output
             channel once and cached until they change, activations per call; `lerobot-eval
             --policy.int8_inference=true` on any checkpoint). Training, other devices and the other components keep
@@ -199,6 +206,7 @@ class DiscreteConfig(PreTrainedConfig):
     use_film_scale_modulation: bool = True
     num_train_timesteps: int = 100
     num_inference_steps: int = 10
+    ddim_timestep_spacing: str = "leading"
     int8_inference: bool = False
     beta_schedule: str = "squaredcos_cap_v2"
     beta_start: float = 0.0001
@@ -300,6 +308,10 @@ class DiscreteConfig(PreTrainedConfig):
             raise ValueError(
                 f"num_inference_steps={self.num_inference_steps} must be in [1, num_train_timesteps="
                 f"{self.num_train_timesteps}]."
+            )
+        if self.ddim_timestep_spacing not in DDIM_TIMESTEP_SPACINGS:
+            raise ValueError(
+                f"ddim_timestep_spacing={self.ddim_timestep_spacing!r} must be one of {DDIM_TIMESTEP_SPACINGS}."
             )
         if self.prediction_type not in ("epsilon", "sample"):
             raise ValueError(f"prediction_type={self.prediction_type!r} must be 'epsilon' or 'sample'.")

@@ -372,6 +372,7 @@ class LatentDiffusion(nn.Module):
             clip_sample=False,
             set_alpha_to_one=True,
             prediction_type=config.prediction_type,
+            timestep_spacing=config.ddim_timestep_spacing,
         )
         self.register_buffer("latent_mean", torch.zeros(config.latent_dim))
         self.register_buffer("latent_std", torch.ones(()))

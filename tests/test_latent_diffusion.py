@@ -84,6 +84,26 @@ def test_sampling_with_films_computed_once_per_chunk_equals_denoising_step_by_st
 
 
 @pytest.mark.parametrize(
+    ("spacing", "first", "last"), [("leading", 90, 0), ("trailing", 99, 9), ("linspace", 99, 0)]
+)
+def test_ddim_timestep_spacing_sets_the_steps_sampling_visits(text_encoder_path, spacing, first, last):
+    """`trailing` starts at the last training timestep, where training saw pure noise; `leading` at 90 of 100."""
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], n_latent=8, latent_dim=8,
+                           num_train_timesteps=100, num_inference_steps=10, ddim_timestep_spacing=spacing)
+    ld = LatentDiffusion(cfg, global_cond_dim=12).eval()
+    visited = []
+    step = ld.noise_scheduler.step
+    ld.noise_scheduler.step = lambda out, t, x: (visited.append(int(t)), step(out, t, x))[1]
+    z = ld.sample(torch.randn(2, 12))
+    assert (visited[0], visited[-1], len(visited)) == (first, last, 10) and torch.isfinite(z).all()
+
+
+def test_unknown_ddim_timestep_spacing_is_refused_naming_the_choices(text_encoder_path):
+    with pytest.raises(ValueError, match="ddim_timestep_spacing='uniform' must be one of .*trailing"):
+        make_tiny_config(text_encoder_path, ["observation.image"], ddim_timestep_spacing="uniform")
+
+
+@pytest.mark.parametrize(
     ("stock", "gemm", "kernel", "stride", "padding", "batch", "length"),
     [(nn.Conv1d, GemmConv1d, *case) for case in [(5, 1, 2, 1, 8), (3, 2, 1, 4, 8), (1, 1, 0, 2, 1), (5, 1, 2, 3, 2)]]
     + [(nn.ConvTranspose1d, GemmConvTranspose1d, *case)
