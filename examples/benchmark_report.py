@@ -631,12 +631,27 @@ def latent_table(path: Path | None) -> str:
 
 
 def probe_table(rows: list[dict]) -> str:
+    """One row per (checkpoint, denoiser, DDIM sampling) measurement of examples/stage2_probe.py. Rows from before
+    the probe recorded its sampling ran with diffusers' default spacing (`leading`) and the checkpoint's step count."""
     if not rows:
         return "Not measured yet: `python examples/stage2_probe.py ... --out examples/results/stage2_probe.jsonl`.\n"
-    out = ["| stage-2 objective | DDIM x_0 clip | steps | last loss | held-out codes equal to the encoder's | action L1 (zeros) | "
-           "z_h std (codes) |", "|---|---|---|---|---|---|---|"]
+    out = ["| checkpoint | denoiser | UNet widths | DDIM spacing | DDIM steps | last loss | codes equal to the encoder's, "
+           "256 held-out frames | 256 training frames | action L1 (zeros), held out | z_h std (codes) |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        out.append(f"| `{r['prediction_type']}` | {r.get('clip_x0') or 'none'} | {r['steps']} | {r['last_loss']:.3f} | {100 * r['code_agreement']:.1f} % "
+        checkpoint = r.get("policy_path", "outputs/bench/tier_s/mt10/discrete/seed1/train/checkpoints/last/pretrained_model")
+        checkpoint = checkpoint.removeprefix("outputs/bench/").removesuffix("/train/checkpoints/last/pretrained_model")
+        if r.get("denoiser", "fresh") == "checkpoint":
+            denoiser = f"the checkpoint's own `{r['prediction_type']}` (trained on all frames: both columns are a fit)"
+        else:
+            clip = f", x_0 clip {r['clip_x0']}" if r.get("clip_x0") else ""
+            denoiser = f"fresh `{r['prediction_type']}`, {r['steps']} steps at batch {r.get('batch_size', 64)}{clip}"
+        fit, loss = r.get("train_code_agreement"), r.get("last_loss")
+        own = "the checkpoint's"
+        widths = ",".join(map(str, r["unet_down_dims"])) if "unet_down_dims" in r else own
+        out.append(f"| `{checkpoint}` | {denoiser} | {widths} | {r.get('ddim_timestep_spacing', 'leading')} "
+                   f"| {r.get('inference_steps', own)} | {'n/a' if loss is None else f'{loss:.3f}'} "
+                   f"| {100 * r['code_agreement']:.1f} % | {'n/a' if fit is None else f'{100 * fit:.1f} %'} "
                    f"| {r['action_l1']:.3f} ({r['zero_action_l1']:.3f}) | {r['z_h_std']:.2f} ({r['code_std']:.2f}) |")
     out.append("\n" + "; ".join(sorted({f"{r['date']}: `{r['command']}`" for r in rows})) + ".\n")
     return "\n".join(out)
@@ -1470,7 +1485,7 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 {horizon_table(inference_rows, all_rows)}
 {before_after_md}
 {profile_md}
-## Stage-2 objective probe (Tier S MT10 `discrete` seed-1 checkpoint, cached latents, 1 in 10 frames held out)
+## Stage-2 probe (a trained checkpoint's cached latents and denoiser condition, 1 in 10 frames held out)
 
 {probe_table(_load(RESULTS / "stage2_probe.jsonl"))}
 ## Where our actions go wrong, per task (stage 1 vs stage 2)

@@ -2,9 +2,13 @@
 conditioning, quantized latent) pairs from a trained Discrete Policy checkpoint, one per `--prediction_types`, and
 reports on held-out frames how often the sampled-then-snapped codes equal the VQ-VAE encoder's codes, and the action
 L1 of decoding them (vs the L1 of predicting zeros). No data loader in the loop, so it runs in minutes on a CPU.
+The checkpoint's own denoiser is measured on the same frames first (it trained on all of them: a fit, not
+held out); `--steps 0` measures only it. Each denoiser is sampled with every `--spacings` x `--inference_steps`
+(DDIM's timestep spacing and step count, both inference settings), one JSON line each.
 
     python examples/stage2_probe.py --policy_path <run>/checkpoints/last/pretrained_model \
-        --dataset_root outputs/bench/tier_s/data/mt10 --steps 1000 [--prediction_types epsilon,sample]
+        --dataset_root outputs/bench/tier_s/data/mt10 --steps 1000 [--prediction_types epsilon,sample] \
+        [--spacings leading,trailing --inference_steps 1,2,10]
 """
 
 from __future__ import annotations
@@ -48,14 +52,16 @@ def main() -> None:
     parser.add_argument("--policy_path", required=True)
     parser.add_argument("--dataset_repo_id", default="local/metaworld")
     parser.add_argument("--dataset_root", required=True)
-    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--steps", type=int, default=1000, help="training steps of each fresh denoiser (0: none)")
     parser.add_argument("--batch_size", type=int, default=64)
     parser.add_argument("--lr", type=float, default=1e-3)
     parser.add_argument("--every", type=int, default=3, help="use every n-th frame")
     parser.add_argument("--prediction_types", default="epsilon,sample")
     parser.add_argument("--clip_x0", type=float, default=None, help="clip DDIM's x_0 estimate to [-R, R]")
     parser.add_argument("--unet_down_dims", help="the fresh denoisers' UNet widths, e.g. 128,256,512 (default: the checkpoint's)")
-    parser.add_argument("--out", type=Path, help="append one JSON line per objective here (BENCHMARKS.md reads it)")
+    parser.add_argument("--spacings", default=None, help="DDIM timestep spacings to sample with (default: the checkpoint's)")
+    parser.add_argument("--inference_steps", default=None, help="DDIM step counts to sample with (default: the checkpoint's)")
+    parser.add_argument("--out", type=Path, help="append one JSON line per measurement here (BENCHMARKS.md reads it)")
     args = parser.parse_args()
     torch.manual_seed(0)
 
@@ -72,11 +78,45 @@ def main() -> None:
     cond, z, codes, actions, tokens = map(torch.cat, (cond, z, codes, actions, tokens))
     held = torch.arange(len(cond)) % 10 == 0
     train_idx, test_idx = torch.where(~held)[0], torch.where(held)[0][:256]
-    with torch.no_grad():
-        own = policy._inference_stage2_modules()["latent_diffusion"].sample(cond[test_idx])
-        checkpoint_agreement = round((policy.vqvae.quantizer.nearest_code(own) == codes[test_idx]).float().mean().item(), 4)
-    print(f"{len(cond)} frames cached ({int(held.sum())} held out); the checkpoint's own denoiser: held-out codes "
-          f"equal to the encoder's {checkpoint_agreement:.1%}")
+    fit_idx = train_idx[:256]
+    print(f"{len(cond)} frames cached ({int(held.sum())} held out)")
+    spacings = args.spacings.split(",") if args.spacings else [cfg.ddim_timestep_spacing]
+    step_counts = [int(k) for k in args.inference_steps.split(",")] if args.inference_steps else [cfg.num_inference_steps]
+
+    def measure(model: LatentDiffusion, denoiser: str, extra: dict) -> None:
+        """Samples `model` on the held-out and the training frames with every spacing x step count."""
+        for spacing in spacings:
+            for k in step_counts:
+                model.noise_scheduler.register_to_config(timestep_spacing=spacing)
+                model.config.num_inference_steps = k
+                with torch.no_grad():
+                    z_h = model.sample(cond[test_idx])
+                    snapped = policy.vqvae.quantizer.nearest_code(z_h)
+                    pred = policy.vqvae.decoder(policy.vqvae.quantizer.snap(z_h), tokens[test_idx])
+                    # Fit against generalization: the same measure on frames it trained on.
+                    fit = policy.vqvae.quantizer.nearest_code(model.sample(cond[fit_idx])) == codes[fit_idx]
+                agreement = (snapped == codes[test_idx]).float().mean().item()
+                l1 = (pred - actions[test_idx]).abs().mean().item()
+                row = {"denoiser": denoiser, **extra, "ddim_timestep_spacing": spacing, "inference_steps": k,
+                       "code_agreement": round(agreement, 4), "train_code_agreement": round(fit.float().mean().item(), 4),
+                       "action_l1": round(l1, 4), "zero_action_l1": round(actions[test_idx].abs().mean().item(), 4),
+                       "z_h_std": round(z_h.std().item(), 3), "code_std": round(z[test_idx].std().item(), 3),
+                       "policy_path": args.policy_path, "frames": len(cond),
+                       "command": "python examples/stage2_probe.py " + " ".join(sys.argv[1:]), "date": utc_stamp()}
+                if args.out:
+                    with args.out.open("a") as f:
+                        f.write(json.dumps(row) + "\n")
+                print(f"{denoiser} {extra.get('prediction_type', '')} {spacing} K={k}: held-out codes equal to the "
+                      f"encoder's {agreement:.1%} (training frames: {fit.float().mean():.1%}); action L1 {l1:.3f} "
+                      f"(zeros: {actions[test_idx].abs().mean():.3f}); z_h std {z_h.std():.2f} (codes: "
+                      f"{z[test_idx].std():.2f})", flush=True)
+
+    own = copy.deepcopy(policy._inference_stage2_modules()["latent_diffusion"])
+    own.config = copy.deepcopy(cfg)
+    measure(own, "checkpoint", {"prediction_type": cfg.prediction_type, "steps": None,
+                                "unet_down_dims": list(cfg.unet_down_dims)})
+    if args.steps <= 0:
+        return
     for prediction_type in args.prediction_types.split(","):
         c = copy.deepcopy(cfg)
         c.prediction_type = prediction_type
@@ -94,33 +134,11 @@ def main() -> None:
             opt.zero_grad()
             loss.backward()
             opt.step()
-        model.eval()
-        with torch.no_grad():
-            z_h = model.sample(cond[test_idx])
-            snapped = policy.vqvae.quantizer.nearest_code(z_h)
-            pred = policy.vqvae.decoder(policy.vqvae.quantizer.snap(z_h), tokens[test_idx])
-            # Fit against generalization: the same measure on frames it trained on.
-            fit_idx = train_idx[:256]
-            fit_agreement = (policy.vqvae.quantizer.nearest_code(model.sample(cond[fit_idx])) == codes[fit_idx])
-        row = {"prediction_type": prediction_type, "clip_x0": args.clip_x0, "steps": args.steps, "batch_size": args.batch_size, "lr": args.lr,
-               "unet_down_dims": list(c.unet_down_dims), "policy_path": args.policy_path,
-               "last_loss": round(loss.item(), 4),
-               "code_agreement": round((snapped == codes[test_idx]).float().mean().item(), 4),
-               "train_code_agreement": round(fit_agreement.float().mean().item(), 4),
-               "checkpoint_code_agreement": checkpoint_agreement,
-               "action_l1": round((pred - actions[test_idx]).abs().mean().item(), 4),
-               "zero_action_l1": round(actions[test_idx].abs().mean().item(), 4),
-               "z_h_std": round(z_h.std().item(), 3), "code_std": round(z[test_idx].std().item(), 3),
-               "command": "python examples/stage2_probe.py " + " ".join(sys.argv[1:]),
-               "date": utc_stamp()}
-        if args.out:
-            with args.out.open("a") as f:
-                f.write(json.dumps(row) + "\n")
-        print(f"{prediction_type:8s} {args.steps} steps ({time.perf_counter() - start:.0f} s): last loss {loss.item():.3f}; "
-              f"held-out codes equal to the encoder's {(snapped == codes[test_idx]).float().mean():.1%} "
-              f"(training frames: {fit_agreement.float().mean():.1%}); action L1 "
-              f"{(pred - actions[test_idx]).abs().mean():.3f} (zeros: {actions[test_idx].abs().mean():.3f}); "
-              f"z_h std {z_h.std():.2f} (codes: {z[test_idx].std():.2f})", flush=True)
+        print(f"fresh {prediction_type}: {args.steps} steps in {time.perf_counter() - start:.0f} s, last loss "
+              f"{loss.item():.3f}", flush=True)
+        measure(model.eval(), "fresh", {"prediction_type": prediction_type, "clip_x0": args.clip_x0,
+                                         "steps": args.steps, "batch_size": args.batch_size, "lr": args.lr,
+                                         "unet_down_dims": list(c.unet_down_dims), "last_loss": round(loss.item(), 4)})
 
 
 if __name__ == "__main__":
