@@ -67,6 +67,9 @@ PEER_NOTES = {
     "discrete:x0_s1third_sep_lr1e3": "as `discrete:x0_s1half_sep_lr1e3` with `--policy.vqvae_steps` a third of the "
                                      "steps, so stage 2 gets two thirds (tried because on `medium` the error "
                                      "tables show stage 2's codes, not stage 1's L1, limiting)",
+    "discrete:x0_s1half_sep_lr1e3_trail2": "as `discrete:x0_s1half_sep_lr1e3` + `--policy.ddim_timestep_spacing="
+                                           "trailing --policy.num_inference_steps=2` (inference only: DDIM starts at "
+                                           "the last training timestep, 2 steps; training is the base's)",
     "discrete:x0_s1twothirds_flat_sep_lr1e3": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.optimizer_lr=1e-3` "
                                               "(stage 1 and the copied encoder at the denoiser's rate, not 3e-4: "
                                               "Tier S's headline change, on cameras)",
@@ -137,6 +140,7 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_sep": "discrete:x0_s1half_sep",
                  "discrete:x0_s1half_sep_lr1e3": "discrete:x0_s1half_sep",
                  "discrete:x0_s1third_sep_lr1e3": "discrete:x0_s1half_sep_lr1e3",
+                 "discrete:x0_s1half_sep_lr1e3_trail2": "discrete:x0_s1half_sep_lr1e3",
                  "discrete:x0_s1twothirds_flat_sep_enclr": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_enclr1e4": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_s1cos": "discrete:x0_s1twothirds_flat_sep",
@@ -653,6 +657,9 @@ def probe_table(rows: list[dict]) -> str:
                    f"| {r.get('inference_steps', own)} | {'n/a' if loss is None else f'{loss:.3f}'} "
                    f"| {100 * r['code_agreement']:.1f} % | {'n/a' if fit is None else f'{100 * fit:.1f} %'} "
                    f"| {r['action_l1']:.3f} ({r['zero_action_l1']:.3f}) | {r['z_h_std']:.2f} ({r['code_std']:.2f}) |")
+    out.append("\nEach run measures the checkpoint's own denoiser before training its fresh ones, drawing the DDIM noise "
+               "of each measurement in turn from one seed, so two runs on one checkpoint repeat its rows with other "
+               "noise (their spread is the sampling noise).\n")
     out.append("\n" + "; ".join(sorted({f"{r['date']}: `{r['command']}`" for r in rows})) + ".\n")
     return "\n".join(out)
 

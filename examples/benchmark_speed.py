@@ -80,6 +80,11 @@ def setups(models: Path) -> dict[str, tuple[str, dict]]:
         "discrete (paper size + int8_inference)": ("discrete", {**paper, "int8_inference": True}),
         "discrete (paper size + DDIM-5 + int8_inference)": ("discrete", {**paper, "num_inference_steps": 5,
                                                                          "int8_inference": True}),
+        # DDIM started at the last training timestep (`trailing`), 2 steps: on trained Tier S checkpoints it scored
+        # above the default sampling (BENCHMARKS' "Inference settings", `trailing_ddim2` rows).
+        "discrete (paper size + trailing DDIM-2 + int8_inference)": (
+            "discrete", {**paper, "num_inference_steps": 2, "ddim_timestep_spacing": "trailing",
+                         "int8_inference": True}),
         # Every action of the 32-action chunk executed before re-planning (default: 16): half the chunks per
         # action; what it costs in success is BENCHMARKS' "Inference settings" (`whole_chunk` rows).
         "discrete (paper size + DDIM-5 + int8_inference, whole chunk executed)": (

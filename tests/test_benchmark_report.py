@@ -20,6 +20,7 @@ from benchmark_report import (  # noqa: E402
     inference_settings_table,
     margin_trend,
     missing,
+    probe_table,
     profile_table,
     scaling_table,
     speed_floors,
@@ -615,3 +616,21 @@ def test_a_margin_met_where_a_peer_was_not_run_says_so_in_the_headline_and_the_g
             "Tier S reach-v3,push-v3 at 30 steps (no `act:lr1e4`, `diffusion`)") in missing(rows, [])
     assert (f"| S | `reach-v3,push-v3` | 30 | `{OURS}` | 70.0 (1) | `act` 30.0 (1) | **+40.0** |  | met | "
             "`act:lr1e4`, `diffusion` |") in md
+
+
+def test_probe_table_shows_each_denoiser_and_sampling_and_reads_rows_from_before_sampling_was_recorded():
+    common = {"zero_action_l1": 0.7, "z_h_std": 0.6, "code_std": 0.66, "date": "d", "command": "python probe"}
+    old = {**common, "prediction_type": "epsilon", "clip_x0": None, "steps": 1000, "last_loss": 0.361,
+           "code_agreement": 0.003, "action_l1": 0.889}
+    path = "outputs/bench/tier_s/medium/x/4000steps/seed1/train/checkpoints/last/pretrained_model"
+    own = {**common, "denoiser": "checkpoint", "prediction_type": "sample", "steps": None, "unet_down_dims": [64, 128],
+           "ddim_timestep_spacing": "trailing", "inference_steps": 2, "code_agreement": 0.287,
+           "train_code_agreement": 0.3, "action_l1": 0.205, "policy_path": path}
+    fresh = {**own, "denoiser": "fresh", "steps": 2000, "batch_size": 64, "lr": 1e-3, "last_loss": 0.068,
+             "ddim_timestep_spacing": "leading", "inference_steps": 10, "code_agreement": 0.204}
+    table = probe_table([old, own, fresh])
+    assert ("| `tier_s/mt10/discrete/seed1` | fresh `epsilon`, 1000 steps at batch 64 | the checkpoint's | leading "
+            "| the checkpoint's | 0.361 | 0.3 % | n/a | 0.889 (0.700) |") in table
+    assert ("| `tier_s/medium/x/4000steps/seed1` | the checkpoint's own `sample` (trained on all frames: both columns "
+            "are a fit) | 64,128 | trailing | 2 | n/a | 28.7 % | 30.0 % | 0.205 (0.700) |") in table
+    assert "| fresh `sample`, 2000 steps at batch 64 | 64,128 | leading | 10 | 0.068 | 20.4 % | 30.0 % |" in table
