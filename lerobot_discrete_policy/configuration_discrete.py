@@ -108,7 +108,9 @@ class DiscreteConfig(PreTrainedConfig):
             reads pure noise as if it were timestep 90, which still holds some signal (Lin et al. 2024, "Common
             Diffusion Noise Schedules and Sample Steps are Flawed"). `trailing`: 99, 89, ..., 9, the first step at
             the last training timestep, where training saw pure noise; `linspace`: evenly from 99 to 0. An
-            inference setting: `lerobot-eval --policy.ddim_timestep_spacing=trailing` on any checkpoint.
+            inference setting: `lerobot-eval --policy.ddim_timestep_spacing=trailing` on any checkpoint. Pair
+            `trailing` with `prediction_type=sample`: an `epsilon` denoiser's first step then divides by a signal
+            level of almost 0 (BENCHMARKS.md's stage-2 probe: z_h std in the hundreds, codes 0.2 % right).
         int8_inference: Run the denoiser's convolutions in int8 at inference on CPU (weights quantized per output
             channel once and cached until they change, activations per call; `lerobot-eval
             --policy.int8_inference=true` on any checkpoint). Training, other devices and the other components keep
