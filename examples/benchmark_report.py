@@ -69,7 +69,7 @@ PEER_NOTES = {
                                      "tables show stage 2's codes, not stage 1's L1, limiting)",
     "discrete:x0_s1half_sep_lr1e3_trail2": "as `discrete:x0_s1half_sep_lr1e3` + `--policy.ddim_timestep_spacing="
                                            "trailing --policy.num_inference_steps=2` (inference only: DDIM starts at "
-                                           "the last training timestep, 2 steps; training is the base's)",
+                                           "the last training timestep, 2 steps; trained with the base's flags)",
     "discrete:x0_s1twothirds_flat_sep_lr1e3": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.optimizer_lr=1e-3` "
                                               "(stage 1 and the copied encoder at the denoiser's rate, not 3e-4: "
                                               "Tier S's headline change, on cameras)",
