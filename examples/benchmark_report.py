@@ -91,6 +91,10 @@ PEER_NOTES = {
                                               "`--policy.codebook_size=128` (the CPU set's 256 halved): fewer codes "
                                               "for the denoiser to tell apart from the cameras",
     "discrete:x0_s1twothirds_flat_sep_cb64": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.codebook_size=64`",
+    "discrete:x0_s1twothirds_flat_sep_trail2": "as `discrete:x0_s1twothirds_flat_sep` + "
+                                               "`--policy.ddim_timestep_spacing=trailing "
+                                               "--policy.num_inference_steps=2` (inference only, as Tier S's "
+                                               "`_trail2`; trained with the base's flags)",
     "discrete:x0_s1twothirds_flat_sep_ema": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.denoiser_ema=true`: "
                                             "predicts with an EMA of the stage-2 weights (Diffusion Policy's "
                                             "warm-up decay, power 0.75), not the last step's",
@@ -145,6 +149,7 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep_enclr1e4": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_s1cos": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_ema": "discrete:x0_s1twothirds_flat_sep",
+                 "discrete:x0_s1twothirds_flat_sep_trail2": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_lr1e3": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_lr1e3_enc3e4": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_cb128": "discrete:x0_s1twothirds_flat_sep",
@@ -642,6 +647,7 @@ def probe_table(rows: list[dict]) -> str:
     out = ["| checkpoint | denoiser | UNet widths | DDIM spacing | DDIM steps | last loss | codes equal to the encoder's, "
            "256 held-out frames | 256 training frames | action L1 (zeros), held out | z_h std (codes) |",
            "|---|---|---|---|---|---|---|---|---|---|"]
+    own = "the checkpoint's"
     for r in rows:
         checkpoint = r.get("policy_path", "outputs/bench/tier_s/mt10/discrete/seed1/train/checkpoints/last/pretrained_model")
         checkpoint = checkpoint.removeprefix("outputs/bench/").removesuffix("/train/checkpoints/last/pretrained_model")
@@ -651,7 +657,6 @@ def probe_table(rows: list[dict]) -> str:
             clip = f", x_0 clip {r['clip_x0']}" if r.get("clip_x0") else ""
             denoiser = f"fresh `{r['prediction_type']}`, {r['steps']} steps at batch {r.get('batch_size', 64)}{clip}"
         fit, loss = r.get("train_code_agreement"), r.get("last_loss")
-        own = "the checkpoint's"
         widths = ",".join(map(str, r["unet_down_dims"])) if "unet_down_dims" in r else own
         out.append(f"| `{checkpoint}` | {denoiser} | {widths} | {r.get('ddim_timestep_spacing', 'leading')} "
                    f"| {r.get('inference_steps', own)} | {'n/a' if loss is None else f'{loss:.3f}'} "
