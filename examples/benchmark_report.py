@@ -645,7 +645,8 @@ def probe_table(rows: list[dict]) -> str:
     if not rows:
         return "Not measured yet: `python examples/stage2_probe.py ... --out examples/results/stage2_probe.jsonl`.\n"
     out = ["| checkpoint | denoiser | UNet widths | DDIM spacing | DDIM steps | last loss | codes equal to the encoder's, "
-           "held-out frames (1 in 10, the first 256) | the first 256 training frames | action L1 (zeros), held out | z_h std (codes) |",
+           "held-out frames (1 in 10, the first 256) | the first 256 training frames | action L1 (zeros), held out "
+           "| z_h std (codes) |",
            "|---|---|---|---|---|---|---|---|---|---|"]
     own = "the checkpoint's"
     for r in rows:
