@@ -645,9 +645,9 @@ def probe_table(rows: list[dict]) -> str:
     if not rows:
         return "Not measured yet: `python examples/stage2_probe.py ... --out examples/results/stage2_probe.jsonl`.\n"
     out = ["| checkpoint | denoiser | UNet widths | DDIM spacing | DDIM steps | last loss | codes equal to the encoder's, "
-           "held-out frames (1 in 10, the first 256) | the first 256 training frames | action L1 (zeros), held out "
-           "| z_h std (codes) |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
+           "held-out frames (1 in 10) | training frames | frames measured (held out, training) | action L1 (zeros), "
+           "held out | z_h std (codes) |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     own = "the checkpoint's"
     for r in rows:
         checkpoint = r.get("policy_path", "outputs/bench/tier_s/mt10/discrete/seed1/train/checkpoints/last/pretrained_model")
@@ -659,9 +659,12 @@ def probe_table(rows: list[dict]) -> str:
             denoiser = f"fresh `{r['prediction_type']}`, {r['steps']} steps at batch {r.get('batch_size', 64)}{clip}"
         fit, loss = r.get("train_code_agreement"), r.get("last_loss")
         widths = ",".join(map(str, r["unet_down_dims"])) if "unet_down_dims" in r else own
+        # Rows from before the probe spread its frames took the first 256 of each in dataset order (the first tasks).
+        frames = (f"{r['held_out_frames']}, {r['training_frames']} {r['frame_selection']}" if "frame_selection" in r
+                  else "the first 256 of each")
         out.append(f"| `{checkpoint}` | {denoiser} | {widths} | {r.get('ddim_timestep_spacing', 'leading')} "
                    f"| {r.get('inference_steps', own)} | {'n/a' if loss is None else f'{loss:.3f}'} "
-                   f"| {100 * r['code_agreement']:.1f} % | {'n/a' if fit is None else f'{100 * fit:.1f} %'} "
+                   f"| {100 * r['code_agreement']:.1f} % | {'n/a' if fit is None else f'{100 * fit:.1f} %'} | {frames} "
                    f"| {r['action_l1']:.3f} ({r['zero_action_l1']:.3f}) | {r['z_h_std']:.2f} ({r['code_std']:.2f}) |")
     out.append("\nEach run measures the checkpoint's own denoiser before training its fresh ones, drawing the DDIM noise "
                "of each measurement in turn from one seed, so two runs on one checkpoint repeat its rows with other "

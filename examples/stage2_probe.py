@@ -45,6 +45,14 @@ def load_run(policy_path: str, dataset_repo_id: str, dataset_root: str):
     return policy, pre, cfg, ds
 
 
+def evenly_spaced(idx: torch.Tensor, n: int) -> torch.Tensor:
+    """At most `n` entries of `idx`, evenly spaced over it (its first and last included): frames are cached in
+    dataset order, episode by episode and task by task, so the first `n` would measure only the first tasks."""
+    if len(idx) <= n:
+        return idx
+    return idx[torch.linspace(0, len(idx) - 1, n).round().long()]
+
+
 def main() -> None:
     from lerobot_discrete_policy.latent_diffusion import LatentDiffusion
 
@@ -77,8 +85,8 @@ def main() -> None:
             tokens.append(obs.tokens)
     cond, z, codes, actions, tokens = map(torch.cat, (cond, z, codes, actions, tokens))
     held = torch.arange(len(cond)) % 10 == 0
-    train_idx, test_idx = torch.where(~held)[0], torch.where(held)[0][:256]
-    fit_idx = train_idx[:256]
+    train_idx = torch.where(~held)[0]
+    test_idx, fit_idx = evenly_spaced(torch.where(held)[0], 256), evenly_spaced(train_idx, 256)
     print(f"{len(cond)} frames cached ({int(held.sum())} held out)")
     spacings = args.spacings.split(",") if args.spacings else [cfg.ddim_timestep_spacing]
     step_counts = [int(k) for k in args.inference_steps.split(",")] if args.inference_steps else [cfg.num_inference_steps]
@@ -101,7 +109,8 @@ def main() -> None:
                        "code_agreement": round(agreement, 4), "train_code_agreement": round(fit.float().mean().item(), 4),
                        "action_l1": round(l1, 4), "zero_action_l1": round(actions[test_idx].abs().mean().item(), 4),
                        "z_h_std": round(z_h.std().item(), 3), "code_std": round(z[test_idx].std().item(), 3),
-                       "policy_path": args.policy_path, "frames": len(cond),
+                       "policy_path": args.policy_path, "frames": len(cond), "frame_selection": "evenly spaced",
+                       "held_out_frames": len(test_idx), "training_frames": len(fit_idx),
                        "command": "python examples/stage2_probe.py " + " ".join(sys.argv[1:]), "date": utc_stamp()}
                 if args.out:
                     with args.out.open("a") as f:

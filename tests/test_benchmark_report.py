@@ -628,9 +628,13 @@ def test_probe_table_shows_each_denoiser_and_sampling_and_reads_rows_from_before
            "train_code_agreement": 0.3, "action_l1": 0.205, "policy_path": path}
     fresh = {**own, "denoiser": "fresh", "steps": 2000, "batch_size": 64, "lr": 1e-3, "last_loss": 0.068,
              "ddim_timestep_spacing": "leading", "inference_steps": 10, "code_agreement": 0.204}
-    table = probe_table([old, own, fresh])
+    spread = {**fresh, "frame_selection": "evenly spaced", "held_out_frames": 148, "training_frames": 256,
+              "code_agreement": 0.25}
+    table = probe_table([old, own, fresh, spread])
     assert ("| `tier_s/mt10/discrete/seed1` | fresh `epsilon`, 1000 steps at batch 64 | the checkpoint's | leading "
-            "| the checkpoint's | 0.361 | 0.3 % | n/a | 0.889 (0.700) |") in table
+            "| the checkpoint's | 0.361 | 0.3 % | n/a | the first 256 of each | 0.889 (0.700) |") in table
     assert ("| `tier_s/medium/x/4000steps/seed1` | the checkpoint's own `sample` (trained on all frames: both columns "
-            "are a fit) | 64,128 | trailing | 2 | n/a | 28.7 % | 30.0 % | 0.205 (0.700) |") in table
-    assert "| fresh `sample`, 2000 steps at batch 64 | 64,128 | leading | 10 | 0.068 | 20.4 % | 30.0 % |" in table
+            "are a fit) | 64,128 | trailing | 2 | n/a | 28.7 % | 30.0 % | the first 256 of each | 0.205 (0.700) |") in table
+    assert ("| fresh `sample`, 2000 steps at batch 64 | 64,128 | leading | 10 | 0.068 | 20.4 % | 30.0 % | the first 256 "
+            "of each |") in table
+    assert "| 0.068 | 25.0 % | 30.0 % | 148, 256 evenly spaced | 0.205 (0.700) |" in table
