@@ -1175,7 +1175,17 @@ def variant_table(summary: dict) -> str:
                        f"{'' if se is None else f'{2 * se:.1f}'} | {verdict} |")
         # a positive difference inside the seeds' spread is not a win: count the verdicts, show the signs apart
         out += ["", f"Better (beyond two standard errors) on {better} of {len(keys)} (set, budget) pairs; "
-                f"a positive difference on {positive}.", ""]
+                f"a positive difference on {positive}."]
+        # a variant that meets the target where its base does not is a headline candidate: say what it still lacks
+        peered = [k for k in keys if _margin(summary[k], v)]
+        met = {name: sum(_margin(summary[k], name)[0] >= TARGET_MARGIN for k in peered) for name in (v, base_name)}
+        if met[v] > met[base_name]:
+            missing = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k in sorted(summary, key=lambda k: (k[0], k[2], k[1]))
+                       if base_name in summary[k] and v not in summary[k] and k[0] in {key[0] for key in keys}]
+            out.append(f"Against the best peer on the {len(peered)} of these pairs a peer ran on: `{v}` meets the "
+                       f"+{TARGET_MARGIN}-point target on {met[v]}, `{base_name}` on {met[base_name]}; not run where "
+                       f"`{base_name}` ran: {', '.join(missing) or 'none'}.")
+        out.append("")
     return "\n".join(out) if out else "No variant of ours run beside its base yet.\n"
 
 

@@ -282,6 +282,21 @@ def test_variant_table_compares_each_variant_with_discrete_x0_on_the_same_set_an
     assert "| 20 |" not in md and "diffusion" not in md.split("against")[0]
 
 
+def test_variant_table_counts_the_target_met_against_the_best_peer_and_names_the_sets_the_variant_lacks():
+    rows = [_mt_row("discrete:x0_cb128", 1, 60, 40, ""), _mt_row("discrete:x0_cb128", 2, 62, 42, ""),
+            _mt_row("discrete:x0", 1, 60, 40, ""), _mt_row("discrete:x0", 2, 62, 42, ""),
+            _mt_row("discrete:x0_s1half", 1, 80, 60, ""), _mt_row("discrete:x0_s1half", 2, 84, 64, ""),
+            _mt_row("act", 1, 60, 50, ""), _mt_row("act", 2, 60, 50, ""),
+            {**_mt_row("discrete:x0", 1, 60, 40, ""), "steps": 20}]  # the base alone at 20 steps
+    md = variant_table(success_tables(rows)[1])
+    # s1half 72 against act 55: +17 (met); x0 51: -4 (missed)
+    assert ("Against the best peer on the 1 of these pairs a peer ran on: `discrete:x0_s1half` meets the +10-point "
+            "target on 1, `discrete:x0` on 0; not run where `discrete:x0` ran: Tier S `reach-v3,push-v3` at 20 "
+            "steps.") in md
+    # a variant that meets the target nowhere its base does not is no headline candidate: no such line
+    assert md.count("Against the best peer") == 1
+
+
 def test_a_variant_built_on_another_is_compared_with_that_one():
     rows = [_mt_row("discrete:x0", 1, 10, 10, ""), _mt_row("discrete:x0_s1twothirds", 1, 30, 30, ""),
             _mt_row("discrete:x0_s1twothirds_flat", 1, 40, 40, "")]
