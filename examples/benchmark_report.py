@@ -1154,10 +1154,10 @@ def variant_table(summary: dict) -> str:
     variants = sorted({p for pol in summary.values() for p in pol
                        if not is_peer(p) and p != ABLATION_BASE and not p.startswith(ABLATION_PREFIX)})
     out = []
+    ordered = sorted(summary, key=lambda k: (k[0], k[2], k[1]))
     for v in variants:
         base_name = VARIANT_BASES.get(v, ABLATION_BASE)
-        keys = [k for k in sorted(summary, key=lambda k: (k[0], k[2], k[1]))
-                if v in summary[k] and base_name in summary[k]]
+        keys = [k for k in ordered if v in summary[k] and base_name in summary[k]]
         if not keys:
             continue
         out += [f"`{v}` against `{base_name}` (`{v}`: {PEER_NOTES.get(v, 'see its rows')}):", "",
@@ -1180,8 +1180,9 @@ def variant_table(summary: dict) -> str:
         peered = [k for k in keys if _margin(summary[k], v)]
         met = {name: sum(_margin(summary[k], name)[0] >= TARGET_MARGIN for k in peered) for name in (v, base_name)}
         if met[v] > met[base_name]:
-            missing = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k in sorted(summary, key=lambda k: (k[0], k[2], k[1]))
-                       if base_name in summary[k] and v not in summary[k] and k[0] in {key[0] for key in keys}]
+            tiers = {k[0] for k in keys}
+            missing = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k in ordered
+                       if k[0] in tiers and base_name in summary[k] and v not in summary[k]]
             out.append(f"Against the best peer on the {len(peered)} of these pairs a peer ran on: `{v}` meets the "
                        f"+{TARGET_MARGIN}-point target on {met[v]}, `{base_name}` on {met[base_name]}; not run where "
                        f"`{base_name}` ran: {', '.join(missing) or 'none'}.")
