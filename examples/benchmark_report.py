@@ -1183,9 +1183,13 @@ def variant_table(summary: dict) -> str:
             tiers = {k[0] for k in keys}
             missing = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k in ordered
                        if k[0] in tiers and base_name in summary[k] and v not in summary[k]]
+            # a pair on fewer seeds than the protocol's 3 is run but not yet headline-grade
+            few = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps ({n} seed{'s' if n > 1 else ''})" for k in keys
+                   if (n := summary[k][v][2]) < 3]
             out.append(f"Against the best peer on the {len(peered)} of these pairs a peer ran on: `{v}` meets the "
                        f"+{TARGET_MARGIN}-point target on {met[v]}, `{base_name}` on {met[base_name]}; not run where "
-                       f"`{base_name}` ran: {', '.join(missing) or 'none'}.")
+                       f"`{base_name}` ran: {', '.join(missing) or 'none'}; on fewer than the protocol's 3 seeds: "
+                       f"{', '.join(few) or 'none'}.")
         out.append("")
     return "\n".join(out) if out else "No variant of ours run beside its base yet.\n"
 

@@ -292,7 +292,7 @@ def test_variant_table_counts_the_target_met_against_the_best_peer_and_names_the
     # s1half 72 against act 55: +17 (met); x0 51: -4 (missed)
     assert ("Against the best peer on the 1 of these pairs a peer ran on: `discrete:x0_s1half` meets the +10-point "
             "target on 1, `discrete:x0` on 0; not run where `discrete:x0` ran: Tier S `reach-v3,push-v3` at 20 "
-            "steps.") in md
+            "steps; on fewer than the protocol's 3 seeds: Tier S `reach-v3,push-v3` at 10 steps (2 seeds).") in md
     # a variant that meets the target nowhere its base does not is no headline candidate: no such line
     assert md.count("Against the best peer") == 1
 
