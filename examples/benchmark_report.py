@@ -156,6 +156,12 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep_cb64": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1all_flat_joint500": "discrete:x0_s1twothirds_flat"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
+PROTOCOL_SEEDS = 3  # the issue's protocol: at least this many training seeds for a headline row
+
+
+def _pair_label(key: tuple) -> str:
+    """A (tier, set, budget) pair as the report's prose names it: "Tier S `mt10` at 4000 steps"."""
+    return f"Tier {key[0]} `{key[1]}` at {key[2]} steps"
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
 ABLATION_FACTORS = [
@@ -247,7 +253,8 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
                 gap, _, best = _margin(summary[key], ours)
                 target = "meets" if gap >= TARGET_MARGIN else "misses"
                 n = summary[key][ours][2]
-                seeds = "" if n >= 3 else f" on {n} seed{'s' if n > 1 else ''}, fewer than the protocol's 3"
+                seeds = ("" if n >= PROTOCOL_SEEDS else
+                         f" on {n} seed{'s' if n > 1 else ''}, fewer than the protocol's {PROTOCOL_SEEDS}")
                 out.append(f"`{ours}` minus the best peer (`{best}`): **{gap:+.1f} points** ({target} the "
                            f"+10-point target{seeds}).")
             out.append("")
@@ -870,7 +877,8 @@ def expert_noise_table(noisy_rows: list[dict], plain_rows: list[dict]) -> str:
                     best = max(peers, key=m.get)
                     n = len(policies[o])
                     out.append(f"- {label} demos: `{o}` minus `{best}` **{m[o] - m[best]:+.1f}** points"
-                               + (f" (on {n} seeds, fewer than the protocol's 3)." if n < 3 else "."))
+                               + (f" (on {n} seeds, fewer than the protocol's {PROTOCOL_SEEDS})."
+                                  if n < PROTOCOL_SEEDS else "."))
         out.append("\nCommands: " + "; ".join(sorted({f"`{r['train_cmd']}`" for rs in policies.values()
                                                        for r in rs[:1]})) + ".\n")
     return "\n".join(out)
@@ -1132,11 +1140,11 @@ def headline_table(summary: dict) -> tuple[str, str]:
         out.append(f"| {k[0]} | `{k[1]}` | {k[2]} | `{HEADLINE[k[0]]}` | {ours:.1f} ({n}) | `{best}` {peer:.1f} "
                    f"({n_peer}) | **{gap:+.1f}** | {'' if se is None else f'{2 * se:.1f}'} | "
                    f"{'met' if gap >= TARGET_MARGIN else 'missed'} | {', '.join(f'`{p}`' for p in absent[k])} |")
-    missed = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps ({gap:+.1f} against `{best}`)"
+    missed = [f"{_pair_label(k)} ({gap:+.1f} against `{best}`)"
               for k, (gap, _, best) in margins.items() if gap < TARGET_MARGIN]
-    partial = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k, (gap, _, _) in margins.items()
+    partial = [_pair_label(k) for k, (gap, _, _) in margins.items()
                if gap >= TARGET_MARGIN and absent[k]]
-    not_run = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k, pol in sorted(summary.items())
+    not_run = [_pair_label(k) for k, pol in sorted(summary.items())
                if k not in margins and any(is_peer(p) for p in pol)]
     verdict = (f"Ours ({ours_md}) meets the +{TARGET_MARGIN}-point target over the best peer on "
                f"{len(margins) - len(missed)} of {len(margins)} (tier, set, budget) pairs; missed on: "
@@ -1181,14 +1189,15 @@ def variant_table(summary: dict) -> str:
         met = {name: sum(_margin(summary[k], name)[0] >= TARGET_MARGIN for k in peered) for name in (v, base_name)}
         if met[v] > met[base_name]:
             tiers = {k[0] for k in keys}
-            missing = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps" for k in ordered
+            missing = [_pair_label(k) for k in ordered
                        if k[0] in tiers and base_name in summary[k] and v not in summary[k]]
-            # a pair on fewer seeds than the protocol's 3 is run but not yet headline-grade
-            few = [f"Tier {k[0]} `{k[1]}` at {k[2]} steps ({n} seed{'s' if n > 1 else ''})" for k in keys
-                   if (n := summary[k][v][2]) < 3]
+            # a pair on fewer seeds than the protocol asks is run but not yet headline-grade
+            few = [f"{_pair_label(k)} ({n} seed{'s' if n > 1 else ''})" for k in keys
+                   if (n := summary[k][v][2]) < PROTOCOL_SEEDS]
             out.append(f"Against the best peer on the {len(peered)} of these pairs a peer ran on: `{v}` meets the "
                        f"+{TARGET_MARGIN}-point target on {met[v]}, `{base_name}` on {met[base_name]}; not run where "
-                       f"`{base_name}` ran: {', '.join(missing) or 'none'}; on fewer than the protocol's 3 seeds: "
+                       f"`{base_name}` ran: {', '.join(missing) or 'none'}; on fewer than the protocol's "
+                       f"{PROTOCOL_SEEDS} seeds: "
                        f"{', '.join(few) or 'none'}.")
         out.append("")
     return "\n".join(out) if out else "No variant of ours run beside its base yet.\n"
@@ -1334,7 +1343,8 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
     if unmatched:
         gaps.append("peers not run beside ours, so the best peer there is only the best of those run: "
                     + ", ".join(unmatched))
-    few = sorted(f"{p} on Tier {tier} {t} at {steps} steps" for (tier, t, steps, p), s in seeds.items() if len(s) < 3)
+    few = sorted(f"{p} on Tier {tier} {t} at {steps} steps" for (tier, t, steps, p), s in seeds.items()
+                 if len(s) < PROTOCOL_SEEDS)
     if few:
         gaps.append("3 training seeds (only 1-2 for: " + ", ".join(few) + ")")
     if not any(len(chain) >= 3 for chain in nested_chains(rows)[0]):
@@ -1347,7 +1357,8 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
         not_run = [f"{name} {v}" for name, _, values in ABLATION_FACTORS for v in values if (name, v) not in by_setting]
         if not_run:
             gaps.append("Table 5 ablation settings not run: " + ", ".join(not_run))
-        thin = sorted({f"{name} {v}" for (name, v), group in by_setting.items() if len({g["seed"] for g in group}) < 3})
+        thin = sorted({f"{name} {v}" for (name, v), group in by_setting.items()
+                       if len({g["seed"] for g in group}) < PROTOCOL_SEEDS})
         if thin:
             gaps.append("Table 5 ablations with 3 training seeds (fewer for: " + ", ".join(thin) + ")")
     gaps.append("`vqbet`: LeRobot's VQ-BeT takes exactly one camera and no state-only input, so no Tier S row, and "
