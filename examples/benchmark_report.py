@@ -163,6 +163,11 @@ def _pair_label(key: tuple) -> str:
     """A (tier, set, budget) pair as the report's prose names it: "Tier S `mt10` at 4000 steps"."""
     return f"Tier {key[0]} `{key[1]}` at {key[2]} steps"
 
+
+def _seeds_phrase(n: int) -> str:
+    """"1 seed", "2 seeds": how the report counts training seeds in prose."""
+    return f"{n} seed{'' if n == 1 else 's'}"
+
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
 ABLATION_FACTORS = [
     ("chunk size", "chunk_size", (16, 32)),
@@ -254,9 +259,9 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
                 target = "meets" if gap >= TARGET_MARGIN else "misses"
                 n = summary[key][ours][2]
                 seeds = ("" if n >= PROTOCOL_SEEDS else
-                         f" on {n} seed{'s' if n > 1 else ''}, fewer than the protocol's {PROTOCOL_SEEDS}")
+                         f" on {_seeds_phrase(n)}, fewer than the protocol's {PROTOCOL_SEEDS}")
                 out.append(f"`{ours}` minus the best peer (`{best}`): **{gap:+.1f} points** ({target} the "
-                           f"+10-point target{seeds}).")
+                           f"+{TARGET_MARGIN}-point target{seeds}).")
             out.append("")
         out.append("Commands (one run each; `{seed}` and the dataset root as in the rows' JSON lines):\n")
         for policy, runs in sorted(policies.items()):
@@ -526,7 +531,7 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
             diff = f"{means[policies[0]] - max(peers):+.1f}" if policies[0] in means and peers else ""
             label = f"{horizon} + ACT's temporal ensembling (coeff {ensembled})" if ensembled else str(horizon)
             out.append(f"| {label} | " + " | ".join(
-                f"{means[p]:.1f} ({len(cells[p])} seeds)" if p in means else "" for p in policies) + f" | {diff} |")
+                f"{means[p]:.1f} ({_seeds_phrase(len(cells[p]))})" if p in means else "" for p in policies) + f" | {diff} |")
         out.append("")
     return "\n".join(out) + "\n" if out else "Not measured yet.\n"
 
@@ -877,7 +882,7 @@ def expert_noise_table(noisy_rows: list[dict], plain_rows: list[dict]) -> str:
                     best = max(peers, key=m.get)
                     n = len(policies[o])
                     out.append(f"- {label} demos: `{o}` minus `{best}` **{m[o] - m[best]:+.1f}** points"
-                               + (f" (on {n} seeds, fewer than the protocol's {PROTOCOL_SEEDS})."
+                               + (f" (on {_seeds_phrase(n)}, fewer than the protocol's {PROTOCOL_SEEDS})."
                                   if n < PROTOCOL_SEEDS else "."))
         out.append("\nCommands: " + "; ".join(sorted({f"`{r['train_cmd']}`" for rs in policies.values()
                                                        for r in rs[:1]})) + ".\n")
@@ -1192,7 +1197,7 @@ def variant_table(summary: dict) -> str:
             missing = [_pair_label(k) for k in ordered
                        if k[0] in tiers and base_name in summary[k] and v not in summary[k]]
             # a pair on fewer seeds than the protocol asks is run but not yet headline-grade
-            few = [f"{_pair_label(k)} ({n} seed{'s' if n > 1 else ''})" for k in keys
+            few = [f"{_pair_label(k)} ({_seeds_phrase(n)})" for k in keys
                    if (n := summary[k][v][2]) < PROTOCOL_SEEDS]
             out.append(f"Against the best peer on the {len(peered)} of these pairs a peer ran on: `{v}` meets the "
                        f"+{TARGET_MARGIN}-point target on {met[v]}, `{base_name}` on {met[base_name]}; not run where "
@@ -1346,7 +1351,7 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
     few = sorted(f"{p} on Tier {tier} {t} at {steps} steps" for (tier, t, steps, p), s in seeds.items()
                  if len(s) < PROTOCOL_SEEDS)
     if few:
-        gaps.append("3 training seeds (only 1-2 for: " + ", ".join(few) + ")")
+        gaps.append(f"{PROTOCOL_SEEDS} training seeds (only 1-{PROTOCOL_SEEDS - 1} for: " + ", ".join(few) + ")")
     if not any(len(chain) >= 3 for chain in nested_chains(rows)[0]):
         gaps.append("nested task sets for success vs number of tasks (2 -> 5 -> 10)")
     base, _, by_setting = ablation_settings(rows)
@@ -1360,7 +1365,7 @@ def missing(rows: list[dict], speed: list[dict], embodiments: list[dict] | None 
         thin = sorted({f"{name} {v}" for (name, v), group in by_setting.items()
                        if len({g["seed"] for g in group}) < PROTOCOL_SEEDS})
         if thin:
-            gaps.append("Table 5 ablations with 3 training seeds (fewer for: " + ", ".join(thin) + ")")
+            gaps.append(f"Table 5 ablations with {PROTOCOL_SEEDS} training seeds (fewer for: " + ", ".join(thin) + ")")
     gaps.append("`vqbet`: LeRobot's VQ-BeT takes exactly one camera and no state-only input, so no Tier S row, and "
                 "Tier V has two cameras")
     if not speed:

@@ -428,7 +428,7 @@ def test_horizon_table_holds_ours_against_the_peers_at_each_number_of_actions_ru
             line(OURS, 1, "--policy.n_action_steps=4 --policy.num_inference_steps=5", 0)]  # not a horizon alone
     md = horizon_table(rows, recorded)
     assert f"| actions run per prediction | `{OURS}` | `act` | `{OURS}` minus best peer |" in md
-    assert "| 1 + ACT's temporal ensembling (coeff 0.01) |  | 60.0 (1 seeds) |  |" in md
+    assert "| 1 + ACT's temporal ensembling (coeff 0.01) |  | 60.0 (1 seed) |  |" in md
     assert "| 4 | 85.0 (2 seeds) | 85.0 (2 seeds) | +0.0 |" in md
     # the trained horizon is the success rows of the seeds measured at other horizons (seed 3 was not)
     assert "| 8 | 85.0 (2 seeds) | 70.0 (2 seeds) | +15.0 |" in md
@@ -442,8 +442,8 @@ def test_horizon_table_holds_ours_against_the_peers_at_each_number_of_actions_ru
     md = horizon_table(both, recorded + dart_recorded)
     plain, _, noisy = md.partition("DART demos (expert noise 0.2)")
     assert "| 4 | 85.0 (2 seeds) | 85.0 (2 seeds) | +0.0 |" in plain
-    assert "| 4 | 50.0 (1 seeds) | 40.0 (1 seeds) | +10.0 |" in noisy
-    assert "| 8 | 70.0 (1 seeds) | 60.0 (1 seeds) | +10.0 |" in noisy
+    assert "| 4 | 50.0 (1 seed) | 40.0 (1 seed) | +10.0 |" in noisy
+    assert "| 8 | 70.0 (1 seed) | 60.0 (1 seed) | +10.0 |" in noisy
 
 
 def test_assembly_failure_table_counts_the_stages_and_checks_the_rollout_against_lerobot_eval():
