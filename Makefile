@@ -14,7 +14,7 @@ $(BIN)/activate: pyproject.toml
 setup: $(BIN)/activate
 
 test: setup
-	HF_HUB_OFFLINE=1 MUJOCO_GL=egl $(BIN)/python -m pytest -q tests
+	HF_HUB_OFFLINE=1 MUJOCO_GL=egl $(BIN)/python -m pytest -q --durations=10 tests
 
 demo: setup
 	PATH=$(abspath $(BIN)):$$PATH HF_HUB_OFFLINE=1 MUJOCO_GL=egl bash examples/main_job.sh
