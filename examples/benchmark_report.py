@@ -70,6 +70,10 @@ PEER_NOTES = {
     "discrete:x0_s1half_sep_lr1e3_trail2": "as `discrete:x0_s1half_sep_lr1e3` + `--policy.ddim_timestep_spacing="
                                            "trailing --policy.num_inference_steps=2` (inference only: DDIM starts at "
                                            "the last training timestep, 2 steps; trained with the base's flags)",
+    "discrete:x0_s1half_sep_lr1e3_trail2_cb1024": "as `discrete:x0_s1half_sep_lr1e3_trail2` + "
+                                                  "`--policy.codebook_size=1024` (the paper's codebook, not the CPU "
+                                                  "set's 256: is the codebook what limits placement precision, "
+                                                  "e.g. assembly-v3's nut on its peg?)",
     "discrete:x0_s1twothirds_flat_sep_lr1e3": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.optimizer_lr=1e-3` "
                                               "(stage 1 and the copied encoder at the denoiser's rate, not 3e-4: "
                                               "Tier S's headline change, on cameras)",
@@ -128,11 +132,17 @@ ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 # same seeds, like Tier V's `_enclr1e4` and `_cb128` (47.0 over 3 seeds, 42.6 over 5 like its base), does not
 # replace it). Tier S: half of the short CPU budgets in stage 1, the
 # denoiser's own copy of the stage-1 encoder and stage-1 learning rate 1e-3 (ahead of 3e-4 on every Tier S set both
-# ran on, as ACT was re-tuned to its best of 1e-5..1e-3; on Tier V's cameras 1e-3 was behind); Tier V: the same
-# copy, two thirds in stage 1 and the cameras' whole feature maps. Each was picked on the same evaluation episodes
-# it is reported on (no held-out selection), so its margin leans high. The ablations and variants stay measured
-# against `ABLATION_BASE` or their `VARIANT_BASES`.
-HEADLINE = {"S": "discrete:x0_s1half_sep_lr1e3", "V": "discrete:x0_s1twothirds_flat_sep"}
+# ran on, as ACT was re-tuned to its best of 1e-5..1e-3; on Tier V's cameras 1e-3 was behind), sampled with 2 DDIM
+# steps from the last training timestep (`_trail2`, inference only: on 3 seeds of all 11 Tier S pairs it meets the
+# target on 8 where its base, trained with the same flags and sampled with 10 leading steps, meets it on 4; on Tier
+# V's cameras it was 2.6 points behind its base, within the seeds' spread); Tier V: the same copy, two thirds in stage 1 and the cameras' whole feature maps. Each was
+# picked on the same evaluation episodes it is reported on (no held-out selection), so its margin leans high. The
+# ablations and variants stay measured against `ABLATION_BASE` or their `VARIANT_BASES`.
+HEADLINE = {"S": "discrete:x0_s1half_sep_lr1e3_trail2", "V": "discrete:x0_s1twothirds_flat_sep"}
+# Variants that change only inference flags, and the policy whose training flags they share: where only that one's
+# checkpoints were measured at other settings, its rows stand for the variant's training.
+INFERENCE_ONLY_OF = {"discrete:x0_s1half_sep_lr1e3_trail2": "discrete:x0_s1half_sep_lr1e3",
+                     "discrete:x0_s1twothirds_flat_sep_trail2": "discrete:x0_s1twothirds_flat_sep"}
 # A variant built on another variant is measured against that one (one change at a time), the rest against
 # `ABLATION_BASE`.
 VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
@@ -145,6 +155,7 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1half_sep_lr1e3": "discrete:x0_s1half_sep",
                  "discrete:x0_s1third_sep_lr1e3": "discrete:x0_s1half_sep_lr1e3",
                  "discrete:x0_s1half_sep_lr1e3_trail2": "discrete:x0_s1half_sep_lr1e3",
+                 "discrete:x0_s1half_sep_lr1e3_trail2_cb1024": "discrete:x0_s1half_sep_lr1e3_trail2",
                  "discrete:x0_s1twothirds_flat_sep_enclr": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_enclr1e4": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_s1cos": "discrete:x0_s1twothirds_flat_sep",
@@ -490,16 +501,20 @@ def inference_settings_table(rows: list[dict]) -> str:
 
 def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
     """Success against how many actions of each chunk run before the next prediction, for every (tier, set,
-    budget, demonstrations) whose checkpoints of `HEADLINE[tier]` and of a peer were both evaluated at other
-    `n_action_steps` (examples/benchmark_inference.py): the recorded rows give the trained value, the settings the
-    others."""
+    budget, demonstrations) whose checkpoints of ours and of a peer were both evaluated at other `n_action_steps`
+    (examples/benchmark_inference.py): the recorded rows give the trained value, the settings the others. Ours is
+    `HEADLINE[tier]`, or, for an inference-only headline variant (`INFERENCE_ONLY_OF`, like Tier S's `_trail2`), the
+    policy it shares its training with where only that one was measured; the table names the policy it shows."""
     def run_of(r: dict) -> tuple:
         return r["tier"], r["tasks"], r["steps"], row_expert_noise(r)
+
+    def ours_candidates(tier: str) -> tuple[str, ...]:
+        return tuple(p for p in (HEADLINE[tier], INFERENCE_ONLY_OF.get(HEADLINE[tier])) if p)
 
     by_set: dict[tuple, dict[tuple, dict[str, list[float]]]] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
     for r in rows:
         horizon = _policy_flag(r["flags"], "n_action_steps")
-        if horizon is None or not (r["policy"] == HEADLINE[r["tier"]] or is_peer(r["policy"])):
+        if horizon is None or not (r["policy"] in ours_candidates(r["tier"]) or is_peer(r["policy"])):
             continue
         coeff = re.findall(r"--policy\.temporal_ensemble_coeff=(\S+)", r["flags"])
         ensembled = coeff[-1] if coeff else None  # ACT's temporal ensembling, by its coefficient
@@ -517,9 +532,12 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
                     r["mean_success"] for r in recorded]
     out = []
     for (tier, tasks, steps, noise), settings in sorted(by_set.items()):
-        policies = sorted({p for v in settings.values() for p in v}, key=lambda p: (is_peer(p), p))
-        if len(policies) < 2 or policies[0] != HEADLINE[tier]:
+        measured = {p for v in settings.values() for p in v}
+        ours = next((p for p in ours_candidates(tier) if p in measured), None)
+        peer_names = sorted(p for p in measured if is_peer(p))
+        if ours is None or not peer_names:
             continue
+        policies = [ours, *peer_names]
         demos = demos_clause(noise)
         out += [f"Tier {tier} `{tasks}`, {steps} steps{demos}; mean over seeds, the trained value is the run's own "
                 "success row:", "", "| actions run per prediction | " + " | ".join(f"`{p}`" for p in policies)

@@ -8,6 +8,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 
 from benchmark_report import (  # noqa: E402
     HEADLINE,
+    INFERENCE_ONLY_OF,
+    VARIANT_BASES,
     ab_table,
     ablation_table,
     assembly_failure_table,
@@ -444,6 +446,27 @@ def test_horizon_table_holds_ours_against_the_peers_at_each_number_of_actions_ru
     assert "| 4 | 85.0 (2 seeds) | 85.0 (2 seeds) | +0.0 |" in plain
     assert "| 4 | 50.0 (1 seed) | 40.0 (1 seed) | +10.0 |" in noisy
     assert "| 8 | 70.0 (1 seed) | 60.0 (1 seed) | +10.0 |" in noisy
+
+
+def test_horizon_table_shows_the_training_an_inference_only_headline_shares_and_no_other_base():
+    def line(policy, seed, flags, mean):
+        return {"tier": "S", "tasks": "hard", "steps": 10, "policy": policy, "seed": seed, "setting": "s",
+                "flags": flags, "mean_success": mean, "recorded_mean_success": 0.0}
+    trained_as = INFERENCE_ONLY_OF[OURS]  # OURS only changes inference flags: its training is this policy's
+    recorded = [{**_row(p, 1, m, m), "tasks": "hard", "train_cmd": "lerobot-train --policy.n_action_steps=8"}
+                for p, m in ((trained_as, 80), ("act", 70))]
+    rows = [line(trained_as, 1, "--policy.n_action_steps=4", 90), line("act", 1, "--policy.n_action_steps=4", 60)]
+    md = horizon_table(rows, recorded)
+    assert f"| actions run per prediction | `{trained_as}` | `act` | `{trained_as}` minus best peer |" in md
+    assert "| 4 | 90.0 (1 seed) | 60.0 (1 seed) | +30.0 |" in md
+    # Tier V's headline trains differently from its base, so the base's horizons are not shown for it
+    ours_v = HEADLINE["V"]
+    assert ours_v not in INFERENCE_ONLY_OF
+    base_v = VARIANT_BASES[ours_v]
+    v_rows = [{**r, "tier": "V", "policy": base_v if r["policy"] == trained_as else r["policy"]} for r in rows]
+    v_recorded = [{**r, "tier": "V", "policy": base_v if r["policy"] == trained_as else r["policy"]}
+                  for r in recorded]
+    assert "Not measured yet" in horizon_table(v_rows, v_recorded)
 
 
 def test_assembly_failure_table_counts_the_stages_and_checks_the_rollout_against_lerobot_eval():
