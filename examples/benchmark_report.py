@@ -135,9 +135,10 @@ ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 # ran on, as ACT was re-tuned to its best of 1e-5..1e-3; on Tier V's cameras 1e-3 was behind), sampled with 2 DDIM
 # steps from the last training timestep (`_trail2`, inference only: on 3 seeds of all 11 Tier S pairs it meets the
 # target on 8 where its base, trained with the same flags and sampled with 10 leading steps, meets it on 4; on Tier
-# V's cameras it was 2.6 points behind its base, within the seeds' spread); Tier V: the same copy, two thirds in stage 1 and the cameras' whole feature maps. Each was
-# picked on the same evaluation episodes it is reported on (no held-out selection), so its margin leans high. The
-# ablations and variants stay measured against `ABLATION_BASE` or their `VARIANT_BASES`.
+# V's cameras it was 2.6 points behind its base, within the seeds' spread); Tier V: the same copy, two thirds in
+# stage 1 and the cameras' whole feature maps. Each was picked on the same evaluation episodes it is reported on (no
+# held-out selection), so its margin leans high. The ablations and variants stay measured against `ABLATION_BASE` or
+# their `VARIANT_BASES`.
 HEADLINE = {"S": "discrete:x0_s1half_sep_lr1e3_trail2", "V": "discrete:x0_s1twothirds_flat_sep"}
 # Variants that change only inference flags, and the policy whose training flags they share: where only that one's
 # checkpoints were measured at other settings, its rows stand for the variant's training.
@@ -178,6 +179,7 @@ def _pair_label(key: tuple) -> str:
 def _seeds_phrase(n: int) -> str:
     """"1 seed", "2 seeds": how the report counts training seeds in prose."""
     return f"{n} seed{'' if n == 1 else 's'}"
+
 
 # Table 5's factors: (name, lerobot-train flag, the paper's values)
 ABLATION_FACTORS = [
