@@ -3,6 +3,9 @@
 PYTHON ?= python
 VENV ?= .venv
 BIN := $(VENV)/bin
+# Test workers (pytest-xdist), one torch thread each: most of the suite's time is single-threaded process start-up of
+# the CLI end-to-end tests, so two workers on CI's two cores roughly halve it.
+TEST_WORKERS ?= 2
 
 $(BIN)/activate: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,7 +17,8 @@ $(BIN)/activate: pyproject.toml
 setup: $(BIN)/activate
 
 test: setup
-	HF_HUB_OFFLINE=1 MUJOCO_GL=egl $(BIN)/python -m pytest -q --durations=10 tests
+	HF_HUB_OFFLINE=1 MUJOCO_GL=egl OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist worksteal \
+		--durations=10 tests
 
 demo: setup
 	PATH=$(abspath $(BIN)):$$PATH HF_HUB_OFFLINE=1 MUJOCO_GL=egl bash examples/main_job.sh
