@@ -8,6 +8,11 @@ and of the demonstrations themselves, how far the demonstrated action moves from
 (`demo_step_change_per_dim`, mean |a_t+1 - a_t| in the same units): an expert that switches abruptly (MetaWorld's
 pick-out-of-hole expert hops its hand up and down on a 1 cm threshold) gives chunks whose switch times the latent
 codes (the checkpoint's `n_latent`) must carry.
+How the VQ-VAE decoder shares the chunk between the codes and the observation: `recon_l1_other_frame` decodes each
+chunk's own codes with the observation (cameras, state, instruction) of another frame of the same task (from another
+demonstration where the batch has one), `recon_l1_other_codes` that frame's codes with the chunk's own observation.
+`recon_l1_other_frame` close to `recon_l1` and `recon_l1_other_codes` far above it: the codes alone carry the chunk,
+so stage 1 gives the observation encoder little to learn and stage 2 must read the codes off weak features.
 A task whose `recon_l1` is high fails in stage 1 whatever stage 2 learns; one with low `recon_l1` and low
 `code_agreement` fails in stage 2. BENCHMARKS.md puts each task's numbers beside its success in the run's row.
 
@@ -49,6 +54,17 @@ def chunk_step_change(target: torch.Tensor, is_pad: torch.Tensor) -> torch.Tenso
     return ((target[:, 1:] - target[:, :-1]).abs() * keep).sum(1) / keep.sum(1).clamp(min=1)
 
 
+def same_task_partners(tasks: list[str], episodes: list[int], generator: torch.Generator) -> list[int | None]:
+    """For each frame, another frame of the same task: from another episode if the list has one, else another frame
+    of its own episode, else None. tasks, episodes: one entry per frame."""
+    partners: list[int | None] = []
+    for k, (task, episode) in enumerate(zip(tasks, episodes)):
+        others = [j for j, (t, e) in enumerate(zip(tasks, episodes)) if t == task and e != episode]
+        others = others or [j for j, t in enumerate(tasks) if t == task and j != k]
+        partners.append(others[int(torch.randint(len(others), (1,), generator=generator))] if others else None)
+    return partners
+
+
 def training_of(policy_path: Path) -> dict | None:
     """The run's budget and seed from the checkpoint's train_config.json (lerobot-train writes it beside the
     weights), so a checkpoint with no success row still says how it was trained."""
@@ -75,6 +91,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, help="append one JSON line here (BENCHMARKS.md reads it)")
     args = parser.parse_args()
     torch.manual_seed(0)  # the DDIM noise
+    partner_rng = torch.Generator().manual_seed(0)
     policy, pre, _, ds = load_run(args.policy_path, args.dataset_repo_id, args.dataset_root)
     tasks = resolve_tasks(args.tasks)
     if ds.meta.total_episodes != len(tasks) * args.episodes:
@@ -94,12 +111,20 @@ def main() -> None:
             decoded = policy.vqvae.decoder(policy.vqvae.quantizer.snap(z_h), obs.tokens)
             full, _ = chunk_l1(decoded, actions, is_pad)
             agree = (policy.vqvae.quantizer.nearest_code(z_h) == stage1.quantized.indices).float().mean(1)
-            for k, (instruction, episode) in enumerate(zip(batch["task"], batch["episode_index"].tolist())):
-                task = tasks[episode // args.episodes]
+            episodes = batch["episode_index"].tolist()
+            frame_tasks = [tasks[episode // args.episodes] for episode in episodes]
+            partners = same_task_partners(frame_tasks, episodes, partner_rng)
+            swapped = [j if j is not None else k for k, j in enumerate(partners)]
+            other_frame, _ = chunk_l1(policy.vqvae.decoder(stage1.quantized.z_q, obs.tokens[swapped]), actions, is_pad)
+            other_codes, _ = chunk_l1(policy.vqvae.decoder(stage1.quantized.z_q[swapped], obs.tokens), actions, is_pad)
+            for k, (instruction, task) in enumerate(zip(batch["task"], frame_tasks)):
                 if instruction != TASK_DESCRIPTIONS[task]:
-                    raise ValueError(f"episode {episode} of {args.dataset_root} is {instruction!r}, but the "
+                    raise ValueError(f"episode {episodes[k]} of {args.dataset_root} is {instruction!r}, but the "
                                      f"{args.episodes} per task of --tasks {args.tasks} put it in {task}.")
                 acc = sums[task]
+                if partners[k] is not None:
+                    acc["recon_l1_other_frame"].append(other_frame[k].item())
+                    acc["recon_l1_other_codes"].append(other_codes[k].item())
                 acc["recon_l1"].append(recon[k].item())
                 acc["recon_l1_per_dim"].append(recon_dims[k].numpy())
                 acc["demo_step_change_per_dim"].append(step_change[k].numpy())
@@ -107,7 +132,9 @@ def main() -> None:
                 acc["code_agreement"].append(agree[k].item())
     per_task = {
         task: {"frames": len(acc["recon_l1"]),
-               **{key: round(float(np.mean(acc[key])), 4) for key in ("recon_l1", "policy_l1", "code_agreement")},
+               **{key: round(float(np.mean(acc[key])), 4) if acc[key] else None  # a task of one frame: no partner
+                  for key in ("recon_l1", "recon_l1_other_frame", "recon_l1_other_codes", "policy_l1",
+                              "code_agreement")},
                **{key: [round(float(v), 4) for v in np.mean(acc[key], 0)]
                   for key in ("recon_l1_per_dim", "demo_step_change_per_dim")}}
         for task, acc in sums.items()
@@ -121,7 +148,10 @@ def main() -> None:
            "per_task": per_task, "command": "python examples/error_per_task.py " + " ".join(sys.argv[1:]),
            "date": utc_stamp()}
     for task, m in per_task.items():
+        swaps = ", ".join(f"with another frame's {what} " + ("n/a" if m[key] is None else f"{m[key]:.3f}")
+                          for what, key in (("observation", "recon_l1_other_frame"), ("codes", "recon_l1_other_codes")))
         print(f"{task:28s} {m['frames']:4d} frames: stage-1 L1 {m['recon_l1']:.3f} (per dim {m['recon_l1_per_dim']}), "
+              f"{swaps}, "
               f"policy L1 {m['policy_l1']:.3f}, codes equal to the encoder's {m['code_agreement']:.1%}")
     if args.out:
         with args.out.open("a") as f:
