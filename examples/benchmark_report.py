@@ -806,6 +806,43 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def decoder_reliance_table(rows: list[dict], success_rows: list[dict]) -> str:
+    """Per task, how the VQ-VAE decoder splits a chunk between its codes and the observation (error_per_task's
+    `recon_l1_other_frame` / `recon_l1_other_codes`), averaged over the measured seeds of each run group."""
+    groups: dict[tuple, list[tuple[dict, dict]]] = defaultdict(list)
+    for r in rows:
+        run = _row_of_checkpoint(success_rows, r["checkpoint"], r["date"])
+        if run is not None and all(m.get("recon_l1_other_frame") is not None for m in r["per_task"].values()):
+            groups[(run["tier"], run["tasks"], run["policy"], run["steps"], row_expert_noise(run))].append((r, run))
+    if not groups:
+        return ("Not measured yet: `python examples/error_per_task.py` (its `recon_l1_other_frame` and "
+                "`recon_l1_other_codes`, recorded since 2026-12-23).\n")
+    out = ["Stage-1 L1 on each run's training frames, as in the tables above, decoding the chunk's own codes with its "
+           "own observation, with the observation (cameras, state, instruction) of another frame of the same task "
+           "(another demonstration), and that frame's codes with the chunk's own observation. Where swapping the "
+           "observation costs little and swapping the codes a lot, the codes carry the chunk by themselves: stage 1 "
+           "trains the observation encoder only through the decoder, so it gets little to learn there, and stage 2 "
+           "must read the codes off those features.", ""]
+    for (tier, tasks, policy, steps, noise), pairs in sorted(groups.items()):
+        seeds = ",".join(str(run["seed"]) for _, run in sorted(pairs, key=lambda p: p[1]["seed"]))
+        out += [f"Tier {tier} `{tasks}`, {steps} steps{demos_clause(noise)}, `{policy}`, seeds {seeds}:", "",
+                "| task | success % | stage-1 L1 | another frame's observation | another frame's codes "
+                "| observation swap / own | codes swap / own |", "|---|---|---|---|---|---|---|"]
+        ratios = []
+        for task in pairs[0][0]["per_task"]:
+            def mean(key: str) -> float:
+                return statistics.mean(r["per_task"][task][key] for r, _ in pairs)
+            own, obs, codes = mean("recon_l1"), mean("recon_l1_other_frame"), mean("recon_l1_other_codes")
+            ratios.append((obs / own, codes / own))
+            success = statistics.mean(run["per_task_success"][task] for _, run in pairs)
+            out.append(f"| {task} | {success:.0f} | {own:.3f} | {obs:.3f} | {codes:.3f} | {obs / own:.1f}x "
+                       f"| {codes / own:.1f}x |")
+        out += ["", f"Mean over its tasks: the observation swap multiplies the L1 by "
+                f"**{statistics.mean(o for o, _ in ratios):.1f}x**, the codes swap by "
+                f"**{statistics.mean(c for _, c in ratios):.1f}x**.", ""]
+    return "\n".join(out)
+
+
 def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     """Per checkpoint and set of env seeds, how its assembly-v3 episodes end (examples/assembly_failures.py): the
     first stage of MetaWorld's success test each episode never reached, how close to the peg's axis the lifted nut
@@ -1558,6 +1595,9 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 ## Where our actions go wrong, per task (stage 1 vs stage 2)
 
 {error_table(_load(RESULTS / "error_per_task.jsonl"), every_row)}
+### What the VQ-VAE decoder reads: the codes or the observation
+
+{decoder_reliance_table(_load(RESULTS / "error_per_task.jsonl"), every_row)}
 ### How assembly-v3 fails in closed loop
 
 {assembly_failure_table(_load(RESULTS / "assembly_failures.jsonl"), every_row)}

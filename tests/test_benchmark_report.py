@@ -14,6 +14,7 @@ from benchmark_report import (  # noqa: E402
     ablation_table,
     assembly_failure_table,
     composition_table,
+    decoder_reliance_table,
     embodiment_table,
     error_table,
     expert_noise_table,
@@ -543,6 +544,28 @@ def test_error_table_puts_each_tasks_errors_beside_the_success_of_the_same_runs(
     assert "Tier S `reach-v3,push-v3`, 10 steps, `discrete:x0`, seeds 1:" in md
     assert "Tier S `reach-v3,push-v3`, 10 steps, DART demos (expert noise 0.2), `discrete:x0`, seeds 1:" in md
     assert "| push-v3 | 0 | 0.300 |" in md and "| push-v3 | 40 | 0.900 |" in md
+
+
+def test_decoder_reliance_table_shows_what_swapping_observation_or_codes_costs_per_task():
+    success = [{**_row("discrete:x0", seed, a, b), "date": "2026-12-15 10:00 UTC"}
+               for seed, a, b in ((1, 80, 0), (2, 60, 10))]
+
+    def measured(seed, other_codes):
+        return {"checkpoint": f"outputs/bench/tier_s/reach-v3+push-v3/discrete:x0/10steps/seed{seed}/train/x",
+                "date": "2026-12-15 11:00 UTC", "command": "python examples/error_per_task.py",
+                "per_task": {t: {"frames": 5, "recon_l1": 0.1, "recon_l1_other_frame": 0.15,
+                                 "recon_l1_other_codes": other_codes * k, "policy_l1": 0.2, "code_agreement": 0.5,
+                                 "recon_l1_per_dim": [0.1] * 4} for t, k in (("reach-v3", 1), ("push-v3", 2))}}
+
+    older = measured(1, 0.5)
+    for m in older["per_task"].values():  # a row recorded before the swaps existed is left out
+        del m["recon_l1_other_frame"], m["recon_l1_other_codes"]
+    md = decoder_reliance_table([measured(1, 0.5), measured(2, 0.7), older], success)
+    assert "Tier S `reach-v3,push-v3`, 10 steps, `discrete:x0`, seeds 1,2:" in md
+    assert "| reach-v3 | 70 | 0.100 | 0.150 | 0.600 | 1.5x | 6.0x |" in md
+    assert "| push-v3 | 5 | 0.100 | 0.150 | 1.200 | 1.5x | 12.0x |" in md
+    assert "the observation swap multiplies the L1 by **1.5x**, the codes swap by **9.0x**." in md
+    assert "Not measured yet" in decoder_reliance_table([older], success)
 
 
 def test_goal_marker_table_puts_the_markers_pixels_beside_the_best_peers_and_the_headlines_tier_v_success():
