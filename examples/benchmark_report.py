@@ -743,20 +743,35 @@ def action_dims(row: dict) -> str:
     return ", ".join(names) if names else ", ".join(map(str, range(n))) + ": unnamed in the dataset"
 
 
-def error_table(rows: list[dict], success_rows: list[dict]) -> str:
-    """Per task, the runs' success beside where their actions go wrong (examples/error_per_task.py), averaged over
-    the measured seeds of each (task set, policy, budget, demonstrations)."""
-    if not rows:
-        return ("Not measured yet: `python examples/error_per_task.py --policy_path <run>/checkpoints/last/"
-                "pretrained_model --tasks <set> --dataset_root <its dataset> --out examples/results/error_per_task.jsonl`.\n")
+def _error_rows_by_run(rows: list[dict], success_rows: list[dict]) -> tuple[dict[tuple, list[tuple[dict, dict]]],
+                                                                             list[dict]]:
+    """error_per_task rows paired with their run's success row, grouped by (tier, task set, policy, budget, expert
+    noise); and the rows of checkpoints no success row holds (e.g. a stage-1-only run)."""
     groups: dict[tuple, list[tuple[dict, dict]]] = defaultdict(list)
-    unscored = []  # checkpoints no success row holds (e.g. a stage-1-only run): their reconstruction alone
+    unscored = []
     for r in rows:
         run = _row_of_checkpoint(success_rows, r["checkpoint"], r["date"])
         if run is not None:
             groups[(run["tier"], run["tasks"], run["policy"], run["steps"], row_expert_noise(run))].append((r, run))
         else:
             unscored.append(r)
+    return groups, unscored
+
+
+def _error_group_heading(key: tuple, pairs: list[tuple[dict, dict]]) -> str:
+    """The line above one run group's table: its tier, set, budget, demonstrations, policy and seeds."""
+    tier, tasks, policy, steps, noise = key
+    seeds = ",".join(str(run["seed"]) for _, run in sorted(pairs, key=lambda p: p[1]["seed"]))
+    return f"Tier {tier} `{tasks}`, {steps} steps{demos_clause(noise)}, `{policy}`, seeds {seeds}:"
+
+
+def error_table(rows: list[dict], success_rows: list[dict]) -> str:
+    """Per task, the runs' success beside where their actions go wrong (examples/error_per_task.py), averaged over
+    the measured seeds of each (task set, policy, budget, demonstrations)."""
+    if not rows:
+        return ("Not measured yet: `python examples/error_per_task.py --policy_path <run>/checkpoints/last/"
+                "pretrained_model --tasks <set> --dataset_root <its dataset> --out examples/results/error_per_task.jsonl`.\n")
+    groups, unscored = _error_rows_by_run(rows, success_rows)
     out = ["Each run's training frames (every n-th), L1 in normalized action units over the chunk's real steps: "
            "stage-1 L1 = the VQ-VAE reconstructing the demonstrated chunk from its own codes (per action dimension, "
            "named as the dataset names them), the floor of what the policy can do; policy L1 = DDIM-sampled latents snapped to codes "
@@ -765,10 +780,8 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
            "abrupt experts give chunks whose switch times the codes must carry). "
            "Success: the same runs' rows in the success tables. Tasks in order of stage-1 L1, worst first.", ""]
     recon_all, success_all = [], []
-    for (tier, tasks, policy, steps, noise), pairs in sorted(groups.items()):
-        seeds = ",".join(str(run["seed"]) for _, run in sorted(pairs, key=lambda p: p[1]["seed"]))
-        demos = demos_clause(noise)
-        out += [f"Tier {tier} `{tasks}`, {steps} steps{demos}, `{policy}`, seeds {seeds}:", "",
+    for key, pairs in sorted(groups.items()):
+        out += [_error_group_heading(key, pairs), "",
                 f"| task | success % | stage-1 L1 | stage-1 L1 per dim ({action_dims(pairs[0][0])}) | policy L1 | codes equal "
                 "| demo step change per dim |", "|---|---|---|---|---|---|---|"]
         task_names = sorted(pairs[0][0]["per_task"], key=lambda t: -statistics.mean(
@@ -809,11 +822,8 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
 def decoder_reliance_table(rows: list[dict], success_rows: list[dict]) -> str:
     """Per task, how the VQ-VAE decoder splits a chunk between its codes and the observation (error_per_task's
     `recon_l1_other_frame` / `recon_l1_other_codes`), averaged over the measured seeds of each run group."""
-    groups: dict[tuple, list[tuple[dict, dict]]] = defaultdict(list)
-    for r in rows:
-        run = _row_of_checkpoint(success_rows, r["checkpoint"], r["date"])
-        if run is not None and all(m.get("recon_l1_other_frame") is not None for m in r["per_task"].values()):
-            groups[(run["tier"], run["tasks"], run["policy"], run["steps"], row_expert_noise(run))].append((r, run))
+    swapped = [r for r in rows if all(m.get("recon_l1_other_frame") is not None for m in r["per_task"].values())]
+    groups, _ = _error_rows_by_run(swapped, success_rows)
     if not groups:
         return ("Not measured yet: `python examples/error_per_task.py` (its `recon_l1_other_frame` and "
                 "`recon_l1_other_codes`, recorded since 2026-12-23).\n")
@@ -823,9 +833,8 @@ def decoder_reliance_table(rows: list[dict], success_rows: list[dict]) -> str:
            "observation costs little and swapping the codes a lot, the codes carry the chunk by themselves: stage 1 "
            "trains the observation encoder only through the decoder, so it gets little to learn there, and stage 2 "
            "must read the codes off those features.", ""]
-    for (tier, tasks, policy, steps, noise), pairs in sorted(groups.items()):
-        seeds = ",".join(str(run["seed"]) for _, run in sorted(pairs, key=lambda p: p[1]["seed"]))
-        out += [f"Tier {tier} `{tasks}`, {steps} steps{demos_clause(noise)}, `{policy}`, seeds {seeds}:", "",
+    for key, pairs in sorted(groups.items()):
+        out += [_error_group_heading(key, pairs), "",
                 "| task | success % | stage-1 L1 | another frame's observation | another frame's codes "
                 "| observation swap / own | codes swap / own |", "|---|---|---|---|---|---|---|"]
         ratios = []
@@ -1487,6 +1496,7 @@ def main() -> None:
             "compare only rows measured together.\n\n"
             + before_after_md)
     profile_md = profile_table(_load(RESULTS / "profile.jsonl"))
+    error_rows = _load(RESULTS / "error_per_task.jsonl")
     if profile_md:
         profile_md = (
             "### Where the time goes (torch.profiler)\n\nAt batch 1 PyTorch's CPU dispatch runs `nn.Conv1d` on "
@@ -1594,10 +1604,10 @@ architecture for `multi_task_dit`), random weights. Per executed action = all `s
 {probe_table(_load(RESULTS / "stage2_probe.jsonl"))}
 ## Where our actions go wrong, per task (stage 1 vs stage 2)
 
-{error_table(_load(RESULTS / "error_per_task.jsonl"), every_row)}
+{error_table(error_rows, every_row)}
 ### What the VQ-VAE decoder reads: the codes or the observation
 
-{decoder_reliance_table(_load(RESULTS / "error_per_task.jsonl"), every_row)}
+{decoder_reliance_table(error_rows, every_row)}
 ### How assembly-v3 fails in closed loop
 
 {assembly_failure_table(_load(RESULTS / "assembly_failures.jsonl"), every_row)}

@@ -231,7 +231,8 @@ def test_state_only_train_then_lerobot_eval_without_cameras(tmp_path, text_encod
     for m in per_task.values():
         assert m["frames"] > 0 and 0 <= m["code_agreement"] <= 1 and len(m["recon_l1_per_dim"]) == 4
         assert len(m["demo_step_change_per_dim"]) == 4 and max(m["demo_step_change_per_dim"]) > 0
-        assert 0 < m["recon_l1"] and 0 < m["policy_l1"] and 0 < m["recon_l1_other_frame"] and 0 < m["recon_l1_other_codes"]
+        assert 0 < m["recon_l1"] and 0 < m["policy_l1"]
+        assert 0 < m["recon_l1_other_frame"] and 0 < m["recon_l1_other_codes"]
     with pytest.raises(AssertionError, match="4 episodes, not 2 tasks x 3"):
         run([*common, "--episodes=3"])
 
