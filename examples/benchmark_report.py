@@ -95,6 +95,10 @@ PEER_NOTES = {
                                               "`--policy.codebook_size=128` (the CPU set's 256 halved): fewer codes "
                                               "for the denoiser to tell apart from the cameras",
     "discrete:x0_s1twothirds_flat_sep_cb64": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.codebook_size=64`",
+    "discrete:x0_s1twothirds_flat_sep_nl1": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.n_latent=1` (one "
+                                            "code per chunk, not 8: the codes can no longer carry the whole chunk, "
+                                            "so the VQ-VAE decoder, and with it the encoder stage 2 copies, must "
+                                            "read the cameras)",
     "discrete:x0_s1twothirds_flat_sep_trail2": "as `discrete:x0_s1twothirds_flat_sep` + "
                                                "`--policy.ddim_timestep_spacing=trailing "
                                                "--policy.num_inference_steps=2` (inference only, as Tier S's "
@@ -166,6 +170,7 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep_lr1e3_enc3e4": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_cb128": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_cb64": "discrete:x0_s1twothirds_flat_sep",
+                 "discrete:x0_s1twothirds_flat_sep_nl1": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1all_flat_joint500": "discrete:x0_s1twothirds_flat"}
 TARGET_MARGIN = 10  # the target: ours at least this many points above the best peer on every tier
 PROTOCOL_SEEDS = 3  # the protocol: at least this many training seeds for a headline row
