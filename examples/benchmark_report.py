@@ -98,7 +98,8 @@ PEER_NOTES = {
     "discrete:x0_s1twothirds_flat_sep_nl1": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.n_latent=1` (one "
                                             "code per chunk, not 8: the codes can no longer carry the whole chunk, "
                                             "so the VQ-VAE decoder, and with it the encoder stage 2 copies, must "
-                                            "read the cameras)",
+                                            "read the cameras more; and one code is fewer for the denoiser to get "
+                                            "right)",
     "discrete:x0_s1twothirds_flat_sep_trail2": "as `discrete:x0_s1twothirds_flat_sep` + "
                                                "`--policy.ddim_timestep_spacing=trailing "
                                                "--policy.num_inference_steps=2` (inference only, as Tier S's "
@@ -710,16 +711,19 @@ def probe_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def _row_of_checkpoint(rows: list[dict], checkpoint: str, measured: str) -> dict | None:
+def _row_of_checkpoint(rows: list[dict], checkpoint: str, measured: str, written: str | None = None) -> dict | None:
     """The success row of the run whose folder held `checkpoint` when it was measured (`measured`: "%Y-%m-%d %H:%M
     UTC"): its run_layout.run_folder, or in the layout before the budget was part of it (a later budget reused the
-    folder) the last such run finished by then. None when no row's run folder holds it."""
+    folder) the last such run finished by then. None when no row's run folder holds it, or when the checkpoint was
+    `written` (its weights' mtime, same format; unknown for rows recorded before 2026-12-24) after the row was
+    recorded: the folder was trained again, and the row scored other weights."""
     def holds(folder: Path) -> bool:
         return checkpoint.startswith(f"{folder}/")
 
-    own = [r for r in rows if holds(run_folder(tier_dir(r["tier"]), r["tasks"], r["policy"], r["steps"], r["seed"],
-                                               row_expert_noise(r)))]
-    own = own or sorted((r for r in rows if r["date"] <= measured
+    scored = [r for r in rows if written is None or written <= r["date"]]
+    own = [r for r in scored if holds(run_folder(tier_dir(r["tier"]), r["tasks"], r["policy"], r["steps"], r["seed"],
+                                                 row_expert_noise(r)))]
+    own = own or sorted((r for r in scored if r["date"] <= measured
                          and holds(legacy_run_folder(tier_dir(r["tier"]), r["tasks"], r["policy"], r["seed"]))),
                         key=lambda r: r["date"])[-1:]
     return own[0] if own else None
@@ -751,11 +755,12 @@ def action_dims(row: dict) -> str:
 def _error_rows_by_run(rows: list[dict], success_rows: list[dict]) -> tuple[dict[tuple, list[tuple[dict, dict]]],
                                                                              list[dict]]:
     """error_per_task rows paired with their run's success row, grouped by (tier, task set, policy, budget, expert
-    noise); and the rows of checkpoints no success row holds (e.g. a stage-1-only run)."""
+    noise); and the rows of checkpoints no success row holds (e.g. a stage-1-only run, or a seed trained again
+    after its recorded row)."""
     groups: dict[tuple, list[tuple[dict, dict]]] = defaultdict(list)
     unscored = []
     for r in rows:
-        run = _row_of_checkpoint(success_rows, r["checkpoint"], r["date"])
+        run = _row_of_checkpoint(success_rows, r["checkpoint"], r["date"], r.get("checkpoint_written"))
         if run is not None:
             groups[(run["tier"], run["tasks"], run["policy"], run["steps"], row_expert_noise(run))].append((r, run))
         else:
@@ -804,13 +809,16 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
             out.append(f"| {task} | {success:.0f} | {mean('recon_l1'):.3f} | {', '.join(f'{v:.2f}' for v in dims)} | "
                        f"{mean('policy_l1'):.3f} | {100 * mean('code_agreement'):.0f} % | {change} |")
         out.append("")
-    if unscored:
-        tasks = sorted({t for r in unscored for t in r["per_task"]})
-        out += ["Checkpoints without a success row (not evaluated), stage-1 L1 per task (per dimension):", "",
+    unscored_by_set: dict[tuple, list[dict]] = defaultdict(list)
+    for r in unscored:
+        unscored_by_set[tuple(sorted(r["per_task"]))].append(r)
+    for tasks, set_rows in unscored_by_set.items():
+        out += ["Checkpoints without a success row (not evaluated, or trained again after their run folder's "
+                "success row was recorded), stage-1 L1 per task (per dimension):", "",
                 "| checkpoint | steps (stage 1) | " + " | ".join(tasks) + " |", "|---|---|" + "---|" * len(tasks)]
-        for r in unscored:
+        for r in set_rows:
             cells = [f"{r['per_task'][t]['recon_l1']:.3f} ({', '.join(f'{v:.2f}' for v in r['per_task'][t]['recon_l1_per_dim'])})"
-                     if t in r["per_task"] else "" for t in tasks]
+                     for t in tasks]
             t = r.get("trained")
             trained = (f"; run of {t['steps']} steps, `--policy.vqvae_steps={t['vqvae_steps']}`, seed {t['seed']}, "
                        f"batch {t['batch_size']}" if t else "")
@@ -828,8 +836,11 @@ def decoder_reliance_table(rows: list[dict], success_rows: list[dict]) -> str:
     """Per task, how the VQ-VAE decoder splits a chunk between its codes and the observation (error_per_task's
     `recon_l1_other_frame` / `recon_l1_other_codes`), averaged over the measured seeds of each run group."""
     swapped = [r for r in rows if all(m.get("recon_l1_other_frame") is not None for m in r["per_task"].values())]
-    groups, _ = _error_rows_by_run(swapped, success_rows)
-    if not groups:
+    groups, unscored = _error_rows_by_run(swapped, success_rows)
+    sections = [(_error_group_heading(key, pairs), pairs) for key, pairs in sorted(groups.items())]
+    sections += [(f"`{r['checkpoint']}`, no success row of these weights (not evaluated, or trained again after its "
+                  "run folder's row was recorded):", [(r, None)]) for r in unscored]
+    if not sections:
         return ("Not measured yet: `python examples/error_per_task.py` (its `recon_l1_other_frame` and "
                 "`recon_l1_other_codes`, recorded since 2026-12-23).\n")
     out = ["Stage-1 L1 on each run's training frames, as in the tables above, decoding the chunk's own codes with its "
@@ -838,8 +849,8 @@ def decoder_reliance_table(rows: list[dict], success_rows: list[dict]) -> str:
            "observation costs little and swapping the codes a lot, the codes carry the chunk by themselves: stage 1 "
            "trains the observation encoder only through the decoder, so it gets little to learn there, and stage 2 "
            "must read the codes off those features.", ""]
-    for key, pairs in sorted(groups.items()):
-        out += [_error_group_heading(key, pairs), "",
+    for heading, pairs in sections:
+        out += [heading, "",
                 "| task | success % | stage-1 L1 | another frame's observation | another frame's codes "
                 "| observation swap / own | codes swap / own |", "|---|---|---|---|---|---|---|"]
         ratios = []
@@ -848,8 +859,9 @@ def decoder_reliance_table(rows: list[dict], success_rows: list[dict]) -> str:
                 return statistics.mean(r["per_task"][task][key] for r, _ in pairs)
             own, obs, codes = mean("recon_l1"), mean("recon_l1_other_frame"), mean("recon_l1_other_codes")
             ratios.append((obs / own, codes / own))
-            success = statistics.mean(run["per_task_success"][task] for _, run in pairs)
-            out.append(f"| {task} | {success:.0f} | {own:.3f} | {obs:.3f} | {codes:.3f} | {obs / own:.1f}x "
+            success = ("n/a" if pairs[0][1] is None
+                       else f"{statistics.mean(run['per_task_success'][task] for _, run in pairs):.0f}")
+            out.append(f"| {task} | {success} | {own:.3f} | {obs:.3f} | {codes:.3f} | {obs / own:.1f}x "
                        f"| {codes / own:.1f}x |")
         out += ["", f"Mean over its tasks: the observation swap multiplies the L1 by "
                 f"**{statistics.mean(o for o, _ in ratios):.1f}x**, the codes swap by "

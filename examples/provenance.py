@@ -12,9 +12,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
-def utc_stamp() -> str:
-    """Now, as every result line's `date` field: "YYYY-MM-DD HH:MM UTC"."""
-    return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+def utc_stamp(seconds: float | None = None) -> str:
+    """Now, or `seconds` since the epoch (e.g. a file's mtime), as every result line's `date` field:
+    "YYYY-MM-DD HH:MM UTC"."""
+    return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(seconds))
 
 
 def repo_commit() -> str:

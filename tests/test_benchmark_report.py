@@ -544,6 +544,13 @@ def test_error_table_puts_each_tasks_errors_beside_the_success_of_the_same_runs(
     assert "Tier S `reach-v3,push-v3`, 10 steps, `discrete:x0`, seeds 1:" in md
     assert "Tier S `reach-v3,push-v3`, 10 steps, DART demos (expert noise 0.2), `discrete:x0`, seeds 1:" in md
     assert "| push-v3 | 0 | 0.300 |" in md and "| push-v3 | 40 | 0.900 |" in md
+    # seed 2's folder trained again after its row was recorded: its weights are not that row's, so not paired
+    retrained = {**measured(2, 0.9, 0.9), "checkpoint_written": "2026-12-16 09:00 UTC"}
+    md = error_table([measured(1, 0.1, 0.3), retrained], success)
+    assert "Tier S `reach-v3,push-v3`, 10 steps, `discrete:x0`, seeds 1:" in md
+    assert "| `outputs/bench/tier_s/reach-v3+push-v3/discrete:x0/10steps/seed2/train/x` | ? (?) |" in md
+    kept = {**measured(2, 0.2, 0.5), "checkpoint_written": "2026-12-15 09:30 UTC"}  # written before its row
+    assert "seeds 1,2:" in error_table([measured(1, 0.1, 0.3), kept], success)
 
 
 def test_decoder_reliance_table_shows_what_swapping_observation_or_codes_costs_per_task():
@@ -565,6 +572,12 @@ def test_decoder_reliance_table_shows_what_swapping_observation_or_codes_costs_p
     assert "| reach-v3 | 70 | 0.100 | 0.150 | 0.600 | 1.5x | 6.0x |" in md
     assert "| push-v3 | 5 | 0.100 | 0.150 | 1.200 | 1.5x | 12.0x |" in md
     assert "the observation swap multiplies the L1 by **1.5x**, the codes swap by **9.0x**." in md
+    retrained = {**measured(2, 0.7), "checkpoint_written": "2026-12-16 09:00 UTC"}  # after seed 2's row
+    md = decoder_reliance_table([measured(1, 0.5), retrained], success)
+    assert "seeds 1:" in md and "| reach-v3 | 80 | 0.100 | 0.150 | 0.500 | 1.5x | 5.0x |" in md
+    assert ("`outputs/bench/tier_s/reach-v3+push-v3/discrete:x0/10steps/seed2/train/x`, no success row of these "
+            "weights") in md
+    assert "| reach-v3 | n/a | 0.100 | 0.150 | 0.700 | 1.5x | 7.0x |" in md
     assert "Not measured yet" in decoder_reliance_table([older], success)
 
 

@@ -228,6 +228,7 @@ def test_state_only_train_then_lerobot_eval_without_cameras(tmp_path, text_encod
     per_task = measured["per_task"]
     assert set(per_task) == {"reach-v3", "drawer-close-v3"}
     assert measured["action_names"] == ["x", "y", "z", "gripper"]  # as metaworld_demos names them
+    assert measured["checkpoint_written"] <= measured["date"]  # the weights' mtime, in the rows' date format
     for m in per_task.values():
         assert m["frames"] > 0 and 0 <= m["code_agreement"] <= 1 and len(m["recon_l1_per_dim"]) == 4
         assert len(m["demo_step_change_per_dim"]) == 4 and max(m["demo_step_change_per_dim"]) > 0
