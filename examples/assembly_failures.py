@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from provenance import machine, repo_commit, utc_stamp
+from provenance import checkpoint_written, machine, repo_commit, utc_stamp
 
 ALIGN_RADIUS = 0.02  # MetaWorld's `_reward_pos`: aligned = radius < 0.02
 LIFT_HEIGHT = 0.02  # its `lifted`: nut centre above 2 cm
@@ -150,7 +150,8 @@ def main() -> None:
             episode["demo_peg_distance_cm"] = round(100 * float(nearest), 2)
         episodes.append(episode)
     row = {
-        "policy_path": args.policy_path, "task": "assembly-v3", "n_episodes": args.n_episodes, "seed": args.seed,
+        "policy_path": args.policy_path, "checkpoint_written": checkpoint_written(args.policy_path),
+        "task": "assembly-v3", "n_episodes": args.n_episodes, "seed": args.seed,
         "episode_length": args.episode_length, "dataset_root": args.dataset_root,
         "stages": dict(Counter(e["stage"] for e in episodes)),
         "success_rate": 100.0 * float(np.mean([e["stage"] == "success" for e in episodes])),

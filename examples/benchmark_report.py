@@ -711,12 +711,16 @@ def probe_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+# Why a measured checkpoint has no success row beside it, in the headings of the tables that list such checkpoints.
+UNSCORED_WHY = "not evaluated, or trained again after the run folder's success row was recorded"
+
+
 def _row_of_checkpoint(rows: list[dict], checkpoint: str, measured: str, written: str | None = None) -> dict | None:
     """The success row of the run whose folder held `checkpoint` when it was measured (`measured`: "%Y-%m-%d %H:%M
     UTC"): its run_layout.run_folder, or in the layout before the budget was part of it (a later budget reused the
     folder) the last such run finished by then. None when no row's run folder holds it, or when the checkpoint was
-    `written` (its weights' mtime, same format; unknown for rows recorded before 2026-12-24) after the row was
-    recorded: the folder was trained again, and the row scored other weights."""
+    `written` (its weights' mtime, same format, provenance.checkpoint_written; unknown for rows recorded before
+    2026-12-24) after the row was recorded: the folder was trained again, and the row scored other weights."""
     def holds(folder: Path) -> bool:
         return checkpoint.startswith(f"{folder}/")
 
@@ -733,7 +737,7 @@ def composition_table(path: Path, success_rows: list[dict]) -> str:
     if not path.exists():
         return "Not measured yet: `examples/skill_composition.sh`.\n"
     d = json.loads(path.read_text())
-    row = _row_of_checkpoint(success_rows, d["checkpoint"], d["date"])
+    row = _row_of_checkpoint(success_rows, d["checkpoint"], d["date"], d.get("checkpoint_written"))
     out = [f"Instruction \"{d['instruction']}\" (never seen in training), checkpoint `{d['checkpoint']}`, "
            "10 episodes per scene, eval seed 1000:\n", "| scene | success of the scene's own task | with its own "
            "instruction (same checkpoint, Tier S table) |", "|---|---|---|"]
@@ -813,8 +817,7 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
     for r in unscored:
         unscored_by_set[tuple(sorted(r["per_task"]))].append(r)
     for tasks, set_rows in unscored_by_set.items():
-        out += ["Checkpoints without a success row (not evaluated, or trained again after their run folder's "
-                "success row was recorded), stage-1 L1 per task (per dimension):", "",
+        out += [f"Checkpoints without a success row ({UNSCORED_WHY}), stage-1 L1 per task (per dimension):", "",
                 "| checkpoint | steps (stage 1) | " + " | ".join(tasks) + " |", "|---|---|" + "---|" * len(tasks)]
         for r in set_rows:
             cells = [f"{r['per_task'][t]['recon_l1']:.3f} ({', '.join(f'{v:.2f}' for v in r['per_task'][t]['recon_l1_per_dim'])})"
@@ -837,9 +840,12 @@ def decoder_reliance_table(rows: list[dict], success_rows: list[dict]) -> str:
     `recon_l1_other_frame` / `recon_l1_other_codes`), averaged over the measured seeds of each run group."""
     swapped = [r for r in rows if all(m.get("recon_l1_other_frame") is not None for m in r["per_task"].values())]
     groups, unscored = _error_rows_by_run(swapped, success_rows)
-    sections = [(_error_group_heading(key, pairs), pairs) for key, pairs in sorted(groups.items())]
-    sections += [(f"`{r['checkpoint']}`, no success row of these weights (not evaluated, or trained again after its "
-                  "run folder's row was recorded):", [(r, None)]) for r in unscored]
+    # (heading, error_per_task rows, their runs' success rows or None where no success row scored these weights)
+    sections: list[tuple[str, list[dict], list[dict] | None]] = [
+        (_error_group_heading(key, pairs), [r for r, _ in pairs], [run for _, run in pairs])
+        for key, pairs in sorted(groups.items())]
+    sections += [(f"`{r['checkpoint']}`, no success row of these weights ({UNSCORED_WHY}):", [r], None)
+                 for r in unscored]
     if not sections:
         return ("Not measured yet: `python examples/error_per_task.py` (its `recon_l1_other_frame` and "
                 "`recon_l1_other_codes`, recorded since 2026-12-23).\n")
@@ -849,18 +855,18 @@ def decoder_reliance_table(rows: list[dict], success_rows: list[dict]) -> str:
            "observation costs little and swapping the codes a lot, the codes carry the chunk by themselves: stage 1 "
            "trains the observation encoder only through the decoder, so it gets little to learn there, and stage 2 "
            "must read the codes off those features.", ""]
-    for heading, pairs in sections:
+    for heading, measured, runs in sections:
         out += [heading, "",
                 "| task | success % | stage-1 L1 | another frame's observation | another frame's codes "
                 "| observation swap / own | codes swap / own |", "|---|---|---|---|---|---|---|"]
         ratios = []
-        for task in pairs[0][0]["per_task"]:
+        for task in measured[0]["per_task"]:
             def mean(key: str) -> float:
-                return statistics.mean(r["per_task"][task][key] for r, _ in pairs)
+                return statistics.mean(r["per_task"][task][key] for r in measured)
             own, obs, codes = mean("recon_l1"), mean("recon_l1_other_frame"), mean("recon_l1_other_codes")
             ratios.append((obs / own, codes / own))
-            success = ("n/a" if pairs[0][1] is None
-                       else f"{statistics.mean(run['per_task_success'][task] for _, run in pairs):.0f}")
+            success = ("n/a" if runs is None
+                       else f"{statistics.mean(run['per_task_success'][task] for run in runs):.0f}")
             out.append(f"| {task} | {success} | {own:.3f} | {obs:.3f} | {codes:.3f} | {obs / own:.1f}x "
                        f"| {codes / own:.1f}x |")
         out += ["", f"Mean over its tasks: the observation swap multiplies the L1 by "
@@ -899,7 +905,8 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
         return (bool(eval_seed) and r["seed"] == int(eval_seed.group(1))
                 and r["n_episodes"] == run["eval_episodes_per_task"])
 
-    measured = [(r, _row_of_checkpoint(success_rows, r["policy_path"], r["date"])) for r in rows]
+    measured = [(r, _row_of_checkpoint(success_rows, r["policy_path"], r["date"], r.get("checkpoint_written")))
+                for r in rows]
     # The success tables' episodes first, then ours before the peers.
     for r, run in sorted(measured, key=lambda m: (not success_row_episodes(*m), m[0]["seed"],
                                                   m[1] is not None and is_peer(m[1]["policy"]), m[0]["policy_path"])):

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from provenance import utc_stamp
+from provenance import checkpoint_written, utc_stamp
 from stage2_probe import load_run
 
 
@@ -145,8 +145,7 @@ def main() -> None:
            "action_names": names if named else None,
            "optim_step": int(policy.optim_step), "vqvae_steps_done": int(policy.vqvae_steps_done),
            "trained": training_of(Path(args.policy_path)),
-           # A run folder trained again after its success row was recorded holds other weights than that row's.
-           "checkpoint_written": utc_stamp((Path(args.policy_path) / "model.safetensors").stat().st_mtime),
+           "checkpoint_written": checkpoint_written(args.policy_path),
            "per_task": per_task, "command": "python examples/error_per_task.py " + " ".join(sys.argv[1:]),
            "date": utc_stamp()}
     for task, m in per_task.items():

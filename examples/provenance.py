@@ -18,6 +18,13 @@ def utc_stamp(seconds: float | None = None) -> str:
     return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(seconds))
 
 
+def checkpoint_written(policy_path: str | Path) -> str:
+    """When the weights in a `pretrained_model` folder were written (model.safetensors' mtime, as `utc_stamp`): a
+    result measured on a checkpoint records it, so the report pairs it only with a success row recorded after it (a
+    run folder trained again holds other weights than its recorded row scored)."""
+    return utc_stamp((Path(policy_path) / "model.safetensors").stat().st_mtime)
+
+
 def repo_commit() -> str:
     """This checkout's short HEAD commit, recorded with every result line."""
     return subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,

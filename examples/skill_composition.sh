@@ -32,12 +32,15 @@ lerobot-eval --policy.path="$CKPT" --env.type=metaworld_cameras --env.task="$TAS
 echo "Success of each scene's own task under the composed instruction:"
 python examples/success_table.py "$OUT/eval_info.json"
 python - "$OUT" "$INSTRUCTION" "$CKPT" "$TASK_A" "$TASK_B" <<'PY'
-import json, sys, time
+import json, sys
+sys.path.insert(0, "examples")
+from provenance import checkpoint_written, utc_stamp
 out, instruction, ckpt, a, b = sys.argv[1:]
 info = json.load(open(f"{out}/eval_info.json"))
-summary = {"instruction": instruction, "checkpoint": ckpt, "scenes": [a, b],
+summary = {"instruction": instruction, "checkpoint": ckpt, "checkpoint_written": checkpoint_written(ckpt),
+           "scenes": [a, b],
            "success": {t: m["pc_success"] for t, m in info["per_group"].items()},
-           "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+           "date": utc_stamp()}
 json.dump(summary, open(f"{out}/skill_composition.json", "w"), indent=1)
 PY
 echo "wrote $OUT/skill_composition.json"

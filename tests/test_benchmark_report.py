@@ -416,6 +416,11 @@ def test_skill_composition_compares_with_the_row_of_the_run_that_held_the_checkp
         composition.write_text(json.dumps({"instruction": "i", "checkpoint": checkpoint, "date": date,
                                            "success": {"drawer-open-v3": 70.0}}))
         assert f"| drawer-open-v3 | 70 % | {own} |" in composition_table(composition, rows)
+    # The 3000-step folder trained again after its row was recorded: that row scored other weights.
+    composition.write_text(json.dumps({"instruction": "i", "checkpoint": checkpoint, "date": "2026-12-17 00:00 UTC",
+                                       "checkpoint_written": "2026-12-16 12:00 UTC",
+                                       "success": {"drawer-open-v3": 70.0}}))
+    assert "| drawer-open-v3 | 70 % | n/a |" in composition_table(composition, rows)
 
 
 def test_horizon_table_holds_ours_against_the_peers_at_each_number_of_actions_run_per_prediction():
@@ -485,6 +490,9 @@ def test_assembly_failure_table_counts_the_stages_and_checks_the_rollout_against
     assert (f"| Tier S `hard` 4000 steps `{OURS}` | 1 | 1000-1001 | 1 | 0 | 1 | 0 | 1.0 / 2.5 | +2.0, -1.0 "
             "| 1.0 / 1.0 | 50 |") in md
     assert "| 1 | 0-1 | 1 | 0 | 1 | 0 |" in md and md.count("| n/a |") == 1  # other env seeds: no lerobot-eval row
+    retrained = {**row, "checkpoint_written": "2026-12-21 20:30 UTC"}  # after its run's success row
+    assert f"| `{path}` |  | 1000-1001 |" in assembly_failure_table([retrained], success)  # no run: no seed, no %
+    assert "Tier S `hard`" in assembly_failure_table([{**row, "checkpoint_written": "2026-12-21 19:00 UTC"}], success)
     assert "Not measured yet" in assembly_failure_table([], success)
 
 
