@@ -102,6 +102,8 @@ PEER_NOTES = {
                                             "so the VQ-VAE decoder, and with it the encoder stage 2 copies, must "
                                             "read the cameras more; and one code is fewer for the denoiser to get "
                                             "right)",
+    "discrete:x0_s1twothirds_flat_sep_nl2": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.n_latent=2` (two "
+                                            "codes per chunk: between `_nl1`'s one and the paper's 8)",
     "discrete:x0_s1twothirds_flat_sep_trail2": "as `discrete:x0_s1twothirds_flat_sep` + "
                                                "`--policy.ddim_timestep_spacing=trailing "
                                                "--policy.num_inference_steps=2` (inference only, as Tier S's "
@@ -177,6 +179,7 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep_cb128": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_cb64": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_nl1": "discrete:x0_s1twothirds_flat_sep",
+                 "discrete:x0_s1twothirds_flat_sep_nl2": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1all_flat_joint500": "discrete:x0_s1twothirds_flat"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 PROTOCOL_SEEDS = 3  # the issue's protocol: at least this many training seeds for a headline row
