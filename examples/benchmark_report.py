@@ -1578,8 +1578,10 @@ the harness command named next to it); do not edit by hand.
 - Wall times (`train s`, `eval s`) are those of runs that shared the 2 cores with other runs and analysis jobs:
   compare them loosely, and only between rows with the same `runs x threads` (3x1: three runs in parallel with one
   torch thread each; counted from the lerobot runs live on the machine, or in rows older than that count the
-  harness's `--jobs`, which misses a second harness beside it); the speed table below is measured with nothing else
-  running.
+  harness's `--jobs`, which misses a second harness beside it), and on one host: each row's JSON line records its
+  `machine`, and hosts of this class differ in CPU (Tier V's `_nl1` trained 1500 steps in ~1720 s two at a time on an
+  AVX-512 EPYC, ~7200 s on an AVX2-only one), so a table's mean over seeds run on both mixes them; the speed table
+  below is measured with nothing else running.
 - Harness: `python examples/benchmark_success.py --tasks <set> --seeds 1,2,3 --steps N --out DIR` (one command per
   table; re-running skips finished runs).
 
