@@ -417,7 +417,8 @@ def test_skill_composition_compares_with_the_row_of_the_run_that_held_the_checkp
                                            "success": {"drawer-open-v3": 70.0}}))
         assert f"| drawer-open-v3 | 70 % | {own} |" in composition_table(composition, rows)
     # The 3000-step folder trained again after its row was recorded: that row scored other weights.
-    composition.write_text(json.dumps({"instruction": "i", "checkpoint": checkpoint, "date": "2026-12-17 00:00 UTC",
+    retrained = "outputs/bench/tier_s/mt10/discrete:x0/3000steps/seed1/train/checkpoints/last"
+    composition.write_text(json.dumps({"instruction": "i", "checkpoint": retrained, "date": "2026-12-17 00:00 UTC",
                                        "checkpoint_written": "2026-12-16 12:00 UTC",
                                        "success": {"drawer-open-v3": 70.0}}))
     assert "| drawer-open-v3 | 70 % | n/a |" in composition_table(composition, rows)
