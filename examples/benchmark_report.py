@@ -237,6 +237,19 @@ def runs_at_once(runs: list[dict]) -> str:
     return cells[0] if len(set(cells)) == 1 else ",".join(cells)
 
 
+def train_s_cell(runs: list[dict]) -> str:
+    """Mean `train s` of `runs`, one mean per host where their rows name more than one `machine`, e.g.
+    `1720 (AMD EPYC (AVX-512)) / 6878 (AMD EPYC (AVX2))`. Why: hosts of this class differ up to ~4x on Tier V, so one
+    mean over two hosts is the speed of neither. Rows older than the CPU in `machine` show "CPU not recorded"."""
+    by_host: dict[str, list[float]] = defaultdict(list)
+    for r in runs:
+        by_host[r["machine"]].append(r["train_s"])
+    if len(by_host) == 1:
+        return f"{statistics.mean(next(iter(by_host.values()))):.0f}"
+    cpu = {m: m.split(",")[0].removeprefix("x86_64").strip() or "CPU not recorded" for m in by_host}
+    return " / ".join(f"{statistics.mean(t):.0f} ({cpu[m]})" for m, t in by_host.items())
+
+
 def parallel_runs(row: dict) -> int:
     """Runs that shared the CPU with this one (itself included): measured `runs_seen`, or the harness's `--jobs` in
     rows from before it was measured (those miss any other harness running beside them)."""
@@ -276,7 +289,7 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
                 note += (f"; seed {runs[0]['seed']}: codes in use {runs[0]['codes_in_use']}/{runs[0]['codebook_size']}, perplexity "
                          f"{runs[0]['perplexity']}, stage-1 L1 {runs[0]['stage1_l1']}")
             cells = [f"`{policy}`", *(f"{v:.0f}" for v in per_task), f"**{statistics.mean(means):.1f}**", spread,
-                     ",".join(str(r["seed"]) for r in runs), f"{statistics.mean(r['train_s'] for r in runs):.0f}",
+                     ",".join(str(r["seed"]) for r in runs), train_s_cell(runs),
                      f"{statistics.mean(r['eval_s'] for r in runs):.0f}", runs_at_once(runs), note]
             out.append("| " + " | ".join(cells) + " |")
         if any(is_peer(p) for p in summary[key]):
@@ -970,7 +983,7 @@ def expert_noise_table(noisy_rows: list[dict], plain_rows: list[dict]) -> str:
                 per_task = (statistics.mean(r["per_task_success"][t] for r in rs) for t in task_names)
                 out.append(f"| `{policy}` | {label} | " + " | ".join(f"{v:.0f}" for v in per_task)
                            + f" | **{means[label][policy]:.1f}** | {sd} | {','.join(map(str, seeds))} | "
-                           f"{statistics.mean(r['train_s'] for r in rs):.0f} | {runs_at_once(rs)} |")
+                           f"{train_s_cell(rs)} | {runs_at_once(rs)} |")
         out.append("")
         for label, m in means.items():
             ours = [p for p in m if not is_peer(p)]
@@ -1138,7 +1151,7 @@ def ablation_table(rows: list[dict]) -> str:
                 *(f"{statistics.mean(g['per_task_success'][t] for g in group):.0f}" for t in task_names),
                 f"**{measured[value]:.1f}**", f"{statistics.stdev(means):.1f}" if len(means) > 1 else "n/a",
                 ",".join(str(g["seed"]) for g in group), codes, f"{group[0].get('stage1_l1') or ''}",
-                f"{statistics.mean(g['train_s'] for g in group):.0f}", paper_cell]) + " |")
+                train_s_cell(group), paper_cell]) + " |")
         if len(measured) > 1:
             paper_best = max((v for v in values if (name, v) in PAPER_TABLE5),
                              key=lambda v: statistics.mean(PAPER_TABLE5[(name, v)]))
@@ -1580,7 +1593,8 @@ the harness command named next to it); do not edit by hand.
   torch thread each; counted from the lerobot runs live on the machine, or in rows older than that count the
   harness's `--jobs`, which misses a second harness beside it), and on one host: each row's JSON line records its
   `machine`, and hosts of this class differ in CPU (Tier V's `_nl1` trained 1500 steps in ~1720 s two at a time on an
-  AVX-512 EPYC, ~7200 s on an AVX2-only one), so a table's mean over seeds run on both mixes them; the speed table
+  AVX-512 EPYC, ~7200 s on an AVX2-only one), so where a row's seeds ran on more than one host its `train s` cell
+  gives one mean per host, named by CPU ("CPU not recorded": rows from before `machine` named it); the speed table
   below is measured with nothing else running.
 - Harness: `python examples/benchmark_success.py --tasks <set> --seeds 1,2,3 --steps N --out DIR` (one command per
   table; re-running skips finished runs).

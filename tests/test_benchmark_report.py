@@ -68,6 +68,21 @@ def test_success_table_says_how_each_seed_shared_the_cpu():
     assert "| seeds | train s | eval s | runs x threads | note |" in md
 
 
+def test_train_seconds_are_averaged_per_host_where_seeds_ran_on_two():
+    avx512, avx2 = "x86_64 AMD EPYC (AVX-512), 2 cores, no GPU", "x86_64 AMD EPYC (AVX2), 2 cores, no GPU"
+    rows = [{**_row("discrete", 1, 80, 60), "machine": avx2, "train_s": 7000.0},
+            {**_row("discrete", 2, 60, 40), "machine": avx2, "train_s": 6000.0},
+            {**_row("discrete", 3, 70, 50), "machine": avx512, "train_s": 1700.0},
+            {**_row("act", 1, 50, 30), "machine": avx512, "train_s": 900.0}]
+    md, _ = success_tables(rows)
+    assert "| 1,2,3 | 6500 (AMD EPYC (AVX2)) / 1700 (AMD EPYC (AVX-512)) | 2 | 2x1 |" in md
+    assert "| n/a (1 seed) | 1 | 900 | 2 | 2x1 |" in md  # one host: one mean, no label
+    rows[3:] = [{**_row("act", 1, 50, 30), "machine": "x86_64, 2 cores, no GPU", "train_s": 800.0},
+                {**_row("act", 2, 50, 30), "machine": avx512, "train_s": 900.0}]
+    md, _ = success_tables(rows)
+    assert "| 1,2 | 800 (CPU not recorded) / 900 (AMD EPYC (AVX-512)) |" in md  # rows from before the CPU was named
+
+
 def test_speed_ratios_are_computed_from_the_rows():
     common = {"chunks_timed": 3, "chunk_p90_ms": 1.0, "peak_rss_MB": 1.0, "params_M": 1.0, "date": "d",
               "machine": "m", "torch_threads": 2, "train_batch_size": 8, "command": "python examples/benchmark_speed.py"}
