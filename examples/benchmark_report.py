@@ -108,9 +108,6 @@ PEER_NOTES = {
                                                  "`--policy.codebook_size=64` (the CPU set's 256 quartered): with one "
                                                  "code per chunk, fewer chunk shapes for the denoiser to tell apart, "
                                                  "and more left to the decoder's reading of the cameras",
-    "discrete:x0_s1twothirds_flat_sep_nl1_ld64": "as `discrete:x0_s1twothirds_flat_sep_nl1` + "
-                                                 "`--policy.latent_dim=64` (the CPU set's 32 doubled): the one code "
-                                                 "has as many numbers as the chunk's 16 x 4 actions",
     "discrete:x0_s1twothirds_flat_sep_trail2": "as `discrete:x0_s1twothirds_flat_sep` + "
                                                "`--policy.ddim_timestep_spacing=trailing "
                                                "--policy.num_inference_steps=2` (inference only, as Tier S's "
@@ -156,9 +153,9 @@ ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 # steps on 5 seeds each, beyond two standard errors, and +2.0 at 3000 on 3 seeds each, within the spread; two tokens
 # were level with 8, and on Tier S's state one token was level with 8) drawn from 64 codes, not 256 (`_nl1_cb64`:
 # over `_nl1`, +4.3 at 1500 on 3 seeds against 5, beyond two standard errors, +0.7 at 3000 on 3 each, within the
-# spread; without `_nl1`, 128 codes were level with 256). Each was picked on the same evaluation episodes it is reported on (no
-# held-out selection), so its margin leans high. The ablations and variants stay measured against `ABLATION_BASE` or
-# their `VARIANT_BASES`.
+# spread; without `_nl1`, 128 codes were level with 256). Each was picked on the same evaluation episodes it is
+# reported on (no held-out selection), so its margin leans high. The ablations and variants stay measured against
+# `ABLATION_BASE` or their `VARIANT_BASES`.
 HEADLINE = {"S": "discrete:x0_s1half_sep_lr1e3_trail2", "V": "discrete:x0_s1twothirds_flat_sep_nl1_cb64"}
 # Variants that change only inference flags, and the policy whose training flags they share: where only that one's
 # checkpoints were measured at other settings, its rows stand for the variant's training.
@@ -190,7 +187,6 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep_nl1": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_nl2": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_nl1_cb64": "discrete:x0_s1twothirds_flat_sep_nl1",
-                 "discrete:x0_s1twothirds_flat_sep_nl1_ld64": "discrete:x0_s1twothirds_flat_sep_nl1",
                  "discrete:x0_s1all_flat_joint500": "discrete:x0_s1twothirds_flat"}
 TARGET_MARGIN = 10  # the issue's target: ours at least this many points above the best peer on every tier
 PROTOCOL_SEEDS = 3  # the issue's protocol: at least this many training seeds for a headline row
@@ -250,7 +246,7 @@ def runs_at_once(runs: list[dict]) -> str:
 
 def train_s_cell(runs: list[dict]) -> str:
     """Mean `train s` of `runs`, one mean per host where their rows name more than one `machine`, e.g.
-    `1720 (AMD EPYC (AVX-512)) / 6878 (AMD EPYC (AVX2))`. Why: hosts of this class differ up to ~4x on Tier V, so one
+    `6985 (AMD EPYC (AVX2)) / 1720 (AMD EPYC (AVX-512))`. Why: hosts of this class differ up to ~4x on Tier V, so one
     mean over two hosts is the speed of neither. Rows older than the CPU in `machine` show "CPU not recorded"."""
     by_host: dict[str, list[float]] = defaultdict(list)
     for r in runs:
