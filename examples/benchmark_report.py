@@ -253,7 +253,8 @@ def train_s_cell(runs: list[dict]) -> str:
         by_host[r["machine"]].append(r["train_s"])
     if len(by_host) == 1:
         return f"{statistics.mean(next(iter(by_host.values()))):.0f}"
-    cpu = {m: m.split(",")[0].removeprefix("x86_64").strip() or "CPU not recorded" for m in by_host}
+    # `provenance.machine()` writes "<arch> <CPU model> (<SIMD>), N cores, ...": the CPU is the first part past the arch
+    cpu = {m: m.split(",")[0].partition(" ")[2] or "CPU not recorded" for m in by_host}
     return " / ".join(f"{statistics.mean(t):.0f} ({cpu[m]})" for m, t in by_host.items())
 
 
