@@ -108,6 +108,9 @@ PEER_NOTES = {
                                                  "`--policy.codebook_size=64` (the CPU set's 256 quartered): with one "
                                                  "code per chunk, fewer chunk shapes for the denoiser to tell apart, "
                                                  "and more left to the decoder's reading of the cameras",
+    "discrete:x0_s1twothirds_flat_sep_nl1_cb32": "as `discrete:x0_s1twothirds_flat_sep_nl1_cb64` with "
+                                                 "`--policy.codebook_size=32`: does halving the codes again go on "
+                                                 "helping?",
     "discrete:x0_s1twothirds_flat_sep_trail2": "as `discrete:x0_s1twothirds_flat_sep` + "
                                                "`--policy.ddim_timestep_spacing=trailing "
                                                "--policy.num_inference_steps=2` (inference only, as Tier S's "
@@ -187,6 +190,7 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep_nl1": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_nl2": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_nl1_cb64": "discrete:x0_s1twothirds_flat_sep_nl1",
+                 "discrete:x0_s1twothirds_flat_sep_nl1_cb32": "discrete:x0_s1twothirds_flat_sep_nl1_cb64",
                  "discrete:x0_s1all_flat_joint500": "discrete:x0_s1twothirds_flat"}
 TARGET_MARGIN = 10  # the target: ours at least this many points above the best peer on every tier
 PROTOCOL_SEEDS = 3  # the protocol: at least this many training seeds for a headline row
