@@ -145,21 +145,20 @@ README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->
 ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 # Ours in the headline table, per tier (the nested-set tables and plot are Tier S): the variant with the best record
 # on that tier in the variant table (not ahead of its base on every set; a variant that is only level with it on the
-# same seeds, like Tier V's `_enclr1e4` and `_cb128` (47.0 over 3 seeds, 42.6 over 5 like its base), does not
-# replace it). Tier S: half of the short CPU budgets in stage 1, the
-# denoiser's own copy of the stage-1 encoder and stage-1 learning rate 1e-3 (ahead of 3e-4 on every Tier S set both
-# ran on, as ACT was re-tuned to its best of 1e-5..1e-3; on Tier V's cameras 1e-3 was behind), sampled with 2 DDIM
-# steps from the last training timestep (`_trail2`, inference only: on 3 seeds of all 11 Tier S pairs it meets the
-# target on 8 where its base, trained with the same flags and sampled with 10 leading steps, meets it on 4; on Tier
-# V's cameras it was 2.6 points behind its base, within the seeds' spread); Tier V: the same copy, two thirds in
-# stage 1, the cameras' whole feature maps, one latent token per chunk (`_nl1`: over `_flat_sep`, +9.4 at 1500
-# steps on 5 seeds each, beyond two standard errors, and +2.0 at 3000 on 3 seeds each, within the spread; two tokens
-# were level with 8, and on Tier S's state one token was level with 8) drawn from 64 codes, not 256 (`_nl1_cb64`:
-# over `_nl1`, +4.3 at 1500 on 3 seeds against 5, beyond two standard errors, +0.7 at 3000 on 3 each, within the
-# spread; without `_nl1`, 128 codes were level with 256). Each was picked on the same evaluation episodes it is
-# reported on (no held-out selection), so its margin leans high. The ablations and variants stay measured against
-# `ABLATION_BASE` or their `VARIANT_BASES`.
-HEADLINE = {"S": "discrete:x0_s1half_sep_lr1e3_trail2", "V": "discrete:x0_s1twothirds_flat_sep_nl1_cb64"}
+# same seeds, like Tier V's `_enclr1e4` and `_cb128` (47.0 over 3 seeds, 42.6 over 5 like its base), does not replace
+# it). Tier S: half of the short CPU budgets in stage 1, the denoiser's own copy of the stage-1 encoder and stage-1
+# learning rate 1e-3 (ahead of 3e-4 on every Tier S set both ran on, as ACT was re-tuned to its best of 1e-5..1e-3; on
+# Tier V's cameras 1e-3 was behind), sampled with 2 DDIM steps from the last training timestep (`_trail2`, inference
+# only: on 3 seeds of all 11 Tier S pairs it meets the target on 8 where its base, trained with the same flags and
+# sampled with 10 leading steps, meets it on 4; on Tier V's cameras it was 2.6 points behind its base, within the
+# seeds' spread); Tier V: the same copy, two thirds in stage 1, the cameras' whole feature maps, one latent token per
+# chunk (`_nl1`: over `_flat_sep`, +9.4 at 1500 steps on 5 seeds each, beyond two standard errors, and +2.0 at 3000 on
+# 3 seeds each, within the spread; two tokens were level with 8, and on Tier S's state one token was level with 8). 64
+# codes instead of 256 (`_nl1_cb64`) led `_nl1` by +4.3 on 3 seeds at 1500 and was the headline for a session, until
+# seeds 4-5 (39, 59) made it +1.4 on the same 5 seeds, level, as +0.7 at 3000 is; 32 codes were behind 64, within the
+# spread. Each was picked on the same evaluation episodes it is reported on (no held-out selection), so its margin
+# leans high. The ablations and variants stay measured against `ABLATION_BASE` or their `VARIANT_BASES`.
+HEADLINE = {"S": "discrete:x0_s1half_sep_lr1e3_trail2", "V": "discrete:x0_s1twothirds_flat_sep_nl1"}
 # Variants that change only inference flags, and the policy whose training flags they share: where only that one's
 # checkpoints were measured at other settings, its rows stand for the variant's training.
 INFERENCE_ONLY_OF = {"discrete:x0_s1half_sep_lr1e3_trail2": "discrete:x0_s1half_sep_lr1e3",
