@@ -154,10 +154,10 @@ ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
 # seeds' spread); Tier V: the same copy, two thirds in stage 1, the cameras' whole feature maps, one latent token per
 # chunk (`_nl1`: over `_flat_sep`, +9.4 at 1500 steps on 5 seeds each, beyond two standard errors, and +2.0 at 3000 on
 # 3 seeds each, within the spread; two tokens were level with 8, and on Tier S's state one token was level with 8). 64
-# codes instead of 256 (`_nl1_cb64`) led `_nl1` by +4.3 on 3 seeds at 1500 and was the headline for a session, until
-# seeds 4-5 (39, 59) made it +1.4 on the same 5 seeds, level, as +0.7 at 3000 is; 32 codes were behind 64, within the
-# spread. Each was picked on the same evaluation episodes it is reported on (no held-out selection), so its margin
-# leans high. The ablations and variants stay measured against `ABLATION_BASE` or their `VARIANT_BASES`.
+# codes instead of 256 (`_nl1_cb64`) are level with `_nl1` (+1.4 on the same 5 seeds at 1500, +0.7 on 3 at 3000; on
+# its first 3 seeds it had led by +4.3), and 32 were behind 64, within the spread. Each was picked on the same
+# evaluation episodes it is reported on (no held-out selection), so its margin leans high. The ablations and variants
+# stay measured against `ABLATION_BASE` or their `VARIANT_BASES`.
 HEADLINE = {"S": "discrete:x0_s1half_sep_lr1e3_trail2", "V": "discrete:x0_s1twothirds_flat_sep_nl1"}
 # Variants that change only inference flags, and the policy whose training flags they share: where only that one's
 # checkpoints were measured at other settings, its rows stand for the variant's training.
