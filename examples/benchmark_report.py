@@ -111,6 +111,12 @@ PEER_NOTES = {
     "discrete:x0_s1twothirds_flat_sep_nl1_cb32": "as `discrete:x0_s1twothirds_flat_sep_nl1_cb64` with "
                                                  "`--policy.codebook_size=32`: does halving the codes again go on "
                                                  "helping?",
+    "discrete:x0_s1all_flat_sep_nl1_joint1000": "as `discrete:x0_s1twothirds_flat_sep_nl1` with "
+                                                "`--policy.vqvae_steps=1500 --policy.denoiser_start_step=1000`: "
+                                                "the denoiser and its copied encoder start at the same step, and "
+                                                "stage 1 (the decoder and the encoder it reads the cameras with) "
+                                                "trains on beside them to the end, as ACT's whole budget trains "
+                                                "its one network (overlapping stages, not in the paper)",
     "discrete:x0_s1twothirds_flat_sep_trail2": "as `discrete:x0_s1twothirds_flat_sep` + "
                                                "`--policy.ddim_timestep_spacing=trailing "
                                                "--policy.num_inference_steps=2` (inference only, as Tier S's "
@@ -190,7 +196,8 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep_nl2": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_nl1_cb64": "discrete:x0_s1twothirds_flat_sep_nl1",
                  "discrete:x0_s1twothirds_flat_sep_nl1_cb32": "discrete:x0_s1twothirds_flat_sep_nl1_cb64",
-                 "discrete:x0_s1all_flat_joint500": "discrete:x0_s1twothirds_flat"}
+                 "discrete:x0_s1all_flat_joint500": "discrete:x0_s1twothirds_flat",
+                 "discrete:x0_s1all_flat_sep_nl1_joint1000": "discrete:x0_s1twothirds_flat_sep_nl1"}
 TARGET_MARGIN = 10  # the target: ours at least this many points above the best peer on every tier
 PROTOCOL_SEEDS = 3  # the protocol: at least this many training seeds for a headline row
 
