@@ -31,6 +31,7 @@ import json
 import sys
 from collections import Counter
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -91,7 +92,15 @@ def demo_pegs(dataset_root: str, repo_id: str = "local/metaworld") -> np.ndarray
     return np.stack(pegs).astype(float)
 
 
-def main() -> None:
+def traced_rollout(
+    policy_path: str, task: str, n_episodes: int, seed: int, episode_length: int, full_state: bool,
+    observe: Callable[[Any], Any],
+) -> tuple[list[list[Any]], np.ndarray, list[int]]:
+    """Runs `n_episodes` state-only episodes of `task` as one batch through LeRobot's eval rollout (env seeds
+    seed, seed + 1, ..., the policy's sampling noise seeded as lerobot-eval does) and calls `observe(sub_env)` on
+    each episode's env after the reset and after every step. Returns per episode the observations up to its last
+    step (`trace[i][t + 1]` is what `observe` saw after action t), whether it succeeded (n_episodes,) bool, and
+    the index of its last step."""
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.envs.factory import make_env_pre_post_processors
     from lerobot.policies.factory import make_policy, make_pre_post_processors
@@ -100,6 +109,37 @@ def main() -> None:
 
     from lerobot_discrete_policy.metaworld_env import MetaworldCamerasEnvConfig
 
+    env_cfg = MetaworldCamerasEnvConfig(task=task, cameras=[], episode_length=episode_length,
+                                        environment_state=not full_state, full_state=full_state)
+    policy_cfg = PreTrainedConfig.from_pretrained(policy_path)
+    policy_cfg.pretrained_path = policy_path
+    policy_cfg.device = "cpu"
+    set_seed(seed)  # as lerobot-eval: the policy's sampling noise starts from this seed
+    envs = env_cfg.create_envs(n_envs=n_episodes)
+    ((_, by_task_id),) = envs.items()
+    vec_env = by_task_id[0]
+    policy = make_policy(cfg=policy_cfg, env_cfg=env_cfg).eval()
+    pre, post = make_pre_post_processors(policy_cfg=policy_cfg, pretrained_path=policy_path,
+                                         preprocessor_overrides={"device_processor": {"device": "cpu"}})
+    env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=policy_cfg)
+
+    trace: list[list[Any]] = [[] for _ in range(n_episodes)]
+
+    def record(env) -> None:
+        for i, sub in enumerate(env.envs):
+            trace[i].append(observe(sub))
+
+    with torch.no_grad():
+        out = rollout(vec_env, policy, env_pre, env_post, pre, post,
+                      seeds=list(range(seed, seed + n_episodes)), render_callback=record)
+    vec_env.close()
+    done = out["done"].numpy()
+    last = [int(np.argmax(d)) if d.any() else done.shape[1] - 1 for d in done]
+    success = np.array([bool(out["success"].numpy()[i, t]) for i, t in enumerate(last)])
+    return [trace[i][: t + 2] for i, t in enumerate(last)], success, last
+
+
+def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--policy_path", required=True)
     parser.add_argument("--n_episodes", type=int, default=10, help="run as one batch of envs, as lerobot-eval does")
@@ -111,40 +151,13 @@ def main() -> None:
     args = parser.parse_args()
     pegs = demo_pegs(args.dataset_root) if args.dataset_root else None  # a bad dataset fails before any rollout
 
-    env_cfg = MetaworldCamerasEnvConfig(task="assembly-v3", cameras=[], episode_length=args.episode_length,
-                                        environment_state=not args.full_state, full_state=args.full_state)
-    policy_cfg = PreTrainedConfig.from_pretrained(args.policy_path)
-    policy_cfg.pretrained_path = args.policy_path
-    policy_cfg.device = "cpu"
-    set_seed(args.seed)  # as lerobot-eval: the policy's sampling noise starts from this seed
-    envs = env_cfg.create_envs(n_envs=args.n_episodes)
-    ((_, by_task_id),) = envs.items()
-    vec_env = by_task_id[0]
-    policy = make_policy(cfg=policy_cfg, env_cfg=env_cfg).eval()
-    pre, post = make_pre_post_processors(policy_cfg=policy_cfg, pretrained_path=args.policy_path,
-                                         preprocessor_overrides={"device_processor": {"device": "cpu"}})
-    env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=policy_cfg)
-
-    trace: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in range(args.n_episodes)]
-
-    def record(env) -> None:
-        for i, sub in enumerate(env.envs):
-            trace[i].append(nut_and_peg(sub))
-
-    with torch.no_grad():
-        out = rollout(vec_env, policy, env_pre, env_post, pre, post,
-                      seeds=list(range(args.seed, args.seed + args.n_episodes)), render_callback=record)
-    vec_env.close()
-    # The callback runs after reset and after every step: trace[i][t + 1] is the state after action t.
-    done = out["done"].numpy()
-    success = out["success"].numpy()
+    trace, success, last_step = traced_rollout(args.policy_path, "assembly-v3", args.n_episodes, args.seed,
+                                               args.episode_length, args.full_state, nut_and_peg)
     episodes = []
     for i in range(args.n_episodes):
-        last = int(np.argmax(done[i])) if done[i].any() else done.shape[1] - 1
-        states = trace[i][: last + 2]
-        nut = np.stack([s[0] for s in states])
-        peg = np.stack([s[1] for s in states])
-        episode = {"seed": args.seed + i, "steps": last + 1, **episode_stage(nut, peg, bool(success[i, last]))}
+        nut = np.stack([s[0] for s in trace[i]])
+        peg = np.stack([s[1] for s in trace[i]])
+        episode = {"seed": args.seed + i, "steps": last_step[i] + 1, **episode_stage(nut, peg, bool(success[i]))}
         if pegs is not None:
             nearest = np.linalg.norm(pegs[:, :2] - peg[0, :2], axis=1).min()
             episode["demo_peg_distance_cm"] = round(100 * float(nearest), 2)

@@ -914,6 +914,20 @@ def decoder_reliance_table(rows: list[dict], success_rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def _success_row_episodes(r: dict, run: dict | None) -> bool:
+    """Whether a closed-loop diagnostic row `r` ran the episodes of its checkpoint's success row `run`
+    (lerobot-eval's env seeds and episode count)."""
+    eval_seed = re.search(r"--seed=(\d+)", run["eval_cmd"]) if run else None
+    return (bool(eval_seed) and r["seed"] == int(eval_seed.group(1))
+            and r["n_episodes"] == run["eval_episodes_per_task"])
+
+
+def _run_name(r: dict, run: dict | None) -> str:
+    """A closed-loop diagnostic row's checkpoint, named by its success row when one was found."""
+    return (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`"
+            + demos_clause(row_expert_noise(run)) if run else f"`{r['policy_path']}`")
+
+
 def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     """Per checkpoint and set of env seeds, how its assembly-v3 episodes end (examples/assembly_failures.py): the
     first stage of MetaWorld's success test each episode never reached, how close to the peg's axis the lifted nut
@@ -938,20 +952,12 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     def median(values: list) -> str:
         return f"{statistics.median(values):.1f}" if values else "-"
 
-    def success_row_episodes(r: dict, run: dict | None) -> bool:
-        """Whether `r` ran the episodes of its success row's lerobot-eval (same env seeds and count)."""
-        eval_seed = re.search(r"--seed=(\d+)", run["eval_cmd"]) if run else None
-        return (bool(eval_seed) and r["seed"] == int(eval_seed.group(1))
-                and r["n_episodes"] == run["eval_episodes_per_task"])
-
     measured = [(r, _row_of_checkpoint(success_rows, r["policy_path"], r["date"], r.get("checkpoint_written")))
                 for r in rows]
     # The success tables' episodes first, then ours before the peers.
-    for r, run in sorted(measured, key=lambda m: (not success_row_episodes(*m), m[0]["seed"],
+    for r, run in sorted(measured, key=lambda m: (not _success_row_episodes(*m), m[0]["seed"],
                                                   m[1] is not None and is_peer(m[1]["policy"]), m[0]["policy_path"])):
-        name = (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`"
-                + demos_clause(row_expert_noise(run))
-                if run else f"`{r['policy_path']}`")
+        name = _run_name(r, run)
         outcome = {won: [e for e in r["episodes"] if (e["stage"] == "success") == won] for won in (True, False)}
         closest = " / ".join(median([e["min_radius_cm"] for e in outcome[w] if e["min_radius_cm"] is not None])
                              for w in (True, False))
@@ -960,9 +966,48 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
         lifted = [e for e in r["episodes"] if e["offset_xy_cm"] is not None]
         offset = (", ".join(f"{statistics.mean(e['offset_xy_cm'][i] for e in lifted):+.1f}" for i in (0, 1))
                   if lifted else "-")
-        ref = run["per_task_success"].get("assembly-v3") if success_row_episodes(r, run) else None
+        ref = run["per_task_success"].get("assembly-v3") if _success_row_episodes(r, run) else None
         cells = [name, str(run["seed"]) if run else "", f"{r['seed']}-{r['seed'] + r['n_episodes'] - 1}",
                  *(str(r["stages"].get(s, 0)) for s in stages), closest, offset, demo,
+                 f"{ref:.0f}" if ref is not None else "n/a"]
+        out.append("| " + " | ".join(cells) + " |")
+    out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")
+    return "\n".join(out)
+
+
+def reach_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
+    """Per checkpoint and set of env seeds, how close its reach-v3 episodes came to the goal
+    (examples/reach_failures.py): successes, the closest distance of the failures, and the hand's offset from the
+    goal at that step."""
+    if not rows:
+        return ("Not measured yet: `python examples/reach_failures.py --policy_path <run>/checkpoints/last/"
+                "pretrained_model --out examples/results/reach_failures.jsonl`.\n")
+    above = [r["hand_above_tcp_cm"] for r in rows if r.get("hand_above_tcp_cm") is not None]
+    expert = (f"MetaWorld's scripted expert steers the observed hand (`observation.state` 0:3, the hand body, "
+              f"{statistics.mean(above):.1f} cm above the tool centre) onto the goal, so its tool centre ends about "
+              f"that far below the goal, and a hand at the goal's height leaves "
+              f"{math.sqrt(max(25 - statistics.mean(above) ** 2, 0)):.1f} cm of tolerance in the table plane. "
+              if above else "")
+    out = ["MetaWorld counts reach-v3 solved when the tool centre comes within 5 cm of the goal, and the "
+           "demonstrations stop at their first such step, so none shows the tool centre closer than 5 cm. " + expert
+           + "Each episode runs through LeRobot's eval rollout; env seeds 1000-1009 are the success tables' episodes "
+           "(lerobot-eval: that checkpoint's reach success in its success row). Closest: the failures' smallest "
+           "tool-centre distance to the goal, each. Offset: the tool centre minus the goal at each failure's "
+           "closest step, mean over the failures (x, y, z; z > 0 is above the goal).",
+           "", "| run | seed | env seeds | successes | failures' closest cm | failures' offset cm (x, y, z) "
+           "| lerobot-eval % |", "|---" * 7 + "|"]
+    measured = [(r, _row_of_checkpoint(success_rows, r["policy_path"], r["date"], r.get("checkpoint_written")))
+                for r in rows]
+    for r, run in sorted(measured, key=lambda m: (not _success_row_episodes(*m), m[0]["seed"],
+                                                  m[1] is not None and is_peer(m[1]["policy"]),
+                                                  m[1]["seed"] if m[1] else 0, m[0]["policy_path"])):
+        failed = [e for e in r["episodes"] if not e["success"]]
+        closest = ", ".join(f"{e['closest_cm']:.1f}" for e in sorted(failed, key=lambda e: e["closest_cm"]))
+        offset = (", ".join(f"{statistics.mean(e['offset_cm'][i] for e in failed):+.1f}" for i in range(3))
+                  if failed else "-")
+        ref = run["per_task_success"].get("reach-v3") if _success_row_episodes(r, run) else None
+        cells = [_run_name(r, run), str(run["seed"]) if run else "", f"{r['seed']}-{r['seed'] + r['n_episodes'] - 1}",
+                 f"{r['n_episodes'] - len(failed)} / {r['n_episodes']}", closest or "-", offset,
                  f"{ref:.0f}" if ref is not None else "n/a"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")
@@ -1695,6 +1740,9 @@ The same checkpoints evaluated at other `n_action_steps` (`examples/benchmark_in
 per-seed rows are in the inference settings table), beside the plain demonstrations' horizon table above.
 
 {horizon_table(dart_inference_rows, dart_rows)}
+### How reach-v3 fails in closed loop
+
+{reach_failure_table(_load(RESULTS / "reach_failures.jsonl"), every_row)}
 ### What Tier V's cameras show of the goal
 
 {goal_marker_table(_load(RESULTS / "goal_pixels.jsonl"), all_rows)}

@@ -25,6 +25,7 @@ from benchmark_report import (  # noqa: E402
     missing,
     probe_table,
     profile_table,
+    reach_failure_table,
     scaling_table,
     speed_floors,
     speed_table,
@@ -510,6 +511,25 @@ def test_assembly_failure_table_counts_the_stages_and_checks_the_rollout_against
     assert f"| `{path}` |  | 1000-1001 |" in assembly_failure_table([retrained], success)  # no run: no seed, no %
     assert "Tier S `hard`" in assembly_failure_table([{**row, "checkpoint_written": "2026-12-21 19:00 UTC"}], success)
     assert "Not measured yet" in assembly_failure_table([], success)
+
+
+def test_reach_failure_table_lists_the_failures_closest_approach_and_checks_the_rollout_against_lerobot_eval():
+    success = [{**_row(OURS, 4, 0, 0), "tasks": "mt10", "steps": 2000, "date": "2026-12-24 10:00 UTC",
+                "per_task_success": {"reach-v3": 50.0}, "eval_cmd": "lerobot-eval --seed=1000",
+                "eval_episodes_per_task": 2}]
+    path = f"outputs/bench/tier_s/mt10/{OURS}/2000steps/seed4/train/checkpoints/last/pretrained_model"
+
+    def episode(success, closest, dz):
+        return {"success": success, "closest_cm": closest, "offset_cm": [1.0, -2.0, dz]}
+    row = {"policy_path": path, "seed": 1000, "n_episodes": 2, "date": "2026-12-24 11:00 UTC", "command": "c",
+           "hand_above_tcp_cm": 4.5, "episodes": [episode(True, 4.9, -1.0), episode(False, 7.5, -5.0)]}
+    md = reach_failure_table([row, {**row, "seed": 0}], success)
+    assert "4.5 cm above the tool centre" in md and "leaves 2.2 cm of tolerance" in md  # sqrt(5^2 - 4.5^2)
+    assert f"| Tier S `mt10` 2000 steps `{OURS}` | 4 | 1000-1001 | 1 / 2 | 7.5 | +1.0, -2.0, -5.0 | 50 |" in md
+    assert "| 4 | 0-1 | 1 / 2 | 7.5 |" in md and md.count("| n/a |") == 1  # other env seeds: no lerobot-eval row
+    solved = {**row, "episodes": [episode(True, 4.9, -1.0)] * 2}
+    assert "| 2 / 2 | - | - | 50 |" in reach_failure_table([solved], success)
+    assert "Not measured yet" in reach_failure_table([], success)
 
 
 def test_expert_noise_table_holds_each_policy_against_its_plain_demo_runs_of_the_same_seeds():
