@@ -139,15 +139,30 @@ def traced_rollout(
     return [trace[i][: t + 2] for i, t in enumerate(last)], success, last
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_rollout_arguments(parser: argparse.ArgumentParser) -> None:
+    """The checkpoint and episode flags every closed-loop diagnostic here takes (as `traced_rollout`'s)."""
     parser.add_argument("--policy_path", required=True)
     parser.add_argument("--n_episodes", type=int, default=10, help="run as one batch of envs, as lerobot-eval does")
     parser.add_argument("--seed", type=int, default=1000, help="as lerobot-eval --seed: episode i gets seed + i")
     parser.add_argument("--episode_length", type=int, default=200)
+    parser.add_argument("--out", type=Path, help="append one JSON line here")
+
+
+def report_row(row: dict, summary_keys: tuple[str, ...], out: Path | None) -> None:
+    """Prints the row's `summary_keys` and then each of its episodes; appends the whole row to `out` if given."""
+    print(json.dumps({k: row[k] for k in summary_keys}))
+    for e in row["episodes"]:
+        print(json.dumps(e))
+    if out:
+        with out.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_rollout_arguments(parser)
     parser.add_argument("--full_state", action="store_true", help="39-D observation.state, no environment_state")
     parser.add_argument("--dataset_root", help="the training dataset: adds each peg's distance to the demos' pegs")
-    parser.add_argument("--out", type=Path, help="append one JSON line here")
     args = parser.parse_args()
     pegs = demo_pegs(args.dataset_root) if args.dataset_root else None  # a bad dataset fails before any rollout
 
@@ -171,12 +186,7 @@ def main() -> None:
         "episodes": episodes, "command": "python examples/assembly_failures.py " + " ".join(sys.argv[1:]),
         "date": utc_stamp(), "machine": machine(), "commit": repo_commit(),
     }
-    print(json.dumps({k: row[k] for k in ("policy_path", "stages", "success_rate")}))
-    for e in episodes:
-        print(json.dumps(e))
-    if args.out:
-        with args.out.open("a") as f:
-            f.write(json.dumps(row) + "\n")
+    report_row(row, ("policy_path", "stages", "success_rate"), args.out)
 
 
 if __name__ == "__main__":

@@ -19,14 +19,13 @@ records how far the hand body sits above the tool centre (`hand_above_tcp_cm`, a
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
-from assembly_failures import traced_rollout
+from assembly_failures import add_rollout_arguments, report_row, traced_rollout
 from provenance import checkpoint_written, machine, repo_commit, utc_stamp
+
 
 def hand_above_tcp_cm(env) -> float:
     """How far (cm) the observed hand (MetaWorld's observation 0:3, the hand body the scripted expert steers onto
@@ -56,11 +55,7 @@ def episode_summary(tcp: np.ndarray, goal: np.ndarray, success: bool) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--policy_path", required=True)
-    parser.add_argument("--n_episodes", type=int, default=10, help="run as one batch of envs, as lerobot-eval does")
-    parser.add_argument("--seed", type=int, default=1000, help="as lerobot-eval --seed: episode i gets seed + i")
-    parser.add_argument("--episode_length", type=int, default=200)
-    parser.add_argument("--out", type=Path, help="append one JSON line here")
+    add_rollout_arguments(parser)
     args = parser.parse_args()
 
     trace, success, last_step = traced_rollout(args.policy_path, "reach-v3", args.n_episodes, args.seed,
@@ -80,12 +75,7 @@ def main() -> None:
         "episodes": episodes, "command": "python examples/reach_failures.py " + " ".join(sys.argv[1:]),
         "date": utc_stamp(), "machine": machine(), "commit": repo_commit(),
     }
-    print(json.dumps({k: row[k] for k in ("policy_path", "success_rate")}))
-    for e in episodes:
-        print(json.dumps(e))
-    if args.out:
-        with args.out.open("a") as f:
-            f.write(json.dumps(row) + "\n")
+    report_row(row, ("policy_path", "success_rate"), args.out)
 
 
 if __name__ == "__main__":
