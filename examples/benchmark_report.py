@@ -984,8 +984,8 @@ def reach_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
                 "pretrained_model --out examples/results/reach_failures.jsonl`.\n")
     above = [r["hand_above_tcp_cm"] for r in rows if r.get("hand_above_tcp_cm") is not None]
     expert = (f"MetaWorld's scripted expert steers the observed hand (`observation.state` 0:3, the hand body, "
-              f"{statistics.mean(above):.1f} cm above the tool centre) onto the goal, so its tool centre ends about "
-              f"that far below the goal, and a hand at the goal's height leaves "
+              f"{statistics.mean(above):.1f} cm above the tool centre) onto the goal, so its tool centre converges to "
+              f"about that far below the goal, just inside the test, and a hand at the goal's height leaves "
               f"{math.sqrt(max(25 - statistics.mean(above) ** 2, 0)):.1f} cm of tolerance in the table plane. "
               if above else "")
     out = ["MetaWorld counts reach-v3 solved when the tool centre comes within 5 cm of the goal, and the "
