@@ -975,10 +975,13 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+REACH_RADIUS_CM = 5.0  # MetaWorld reach-v3's success test: the tool centre within 5 cm of the goal
+
+
 def reach_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     """Per checkpoint and set of env seeds, how close its reach-v3 episodes came to the goal
-    (examples/reach_failures.py): successes, the closest distance of the failures, and the hand's offset from the
-    goal at that step."""
+    (examples/reach_failures.py): successes, the closest distance of the failures, and the tool centre's offset
+    from the goal at that step."""
     if not rows:
         return ("Not measured yet: `python examples/reach_failures.py --policy_path <run>/checkpoints/last/"
                 "pretrained_model --out examples/results/reach_failures.jsonl`.\n")
@@ -986,7 +989,8 @@ def reach_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     expert = (f"MetaWorld's scripted expert steers the observed hand (`observation.state` 0:3, the hand body, "
               f"{statistics.mean(above):.1f} cm above the tool centre) onto the goal, so its tool centre converges to "
               f"about that far below the goal, just inside the test, and a hand at the goal's height leaves "
-              f"{math.sqrt(max(25 - statistics.mean(above) ** 2, 0)):.1f} cm of tolerance in the table plane. "
+              f"{math.sqrt(max(REACH_RADIUS_CM ** 2 - statistics.mean(above) ** 2, 0)):.1f} cm of tolerance in the "
+              "table plane. "
               if above else "")
     out = ["MetaWorld counts reach-v3 solved when the tool centre comes within 5 cm of the goal, and the "
            "demonstrations stop at their first such step, so none shows the tool centre closer than 5 cm. " + expert
