@@ -133,9 +133,9 @@ def traced_rollout(
         out = rollout(vec_env, policy, env_pre, env_post, pre, post,
                       seeds=list(range(seed, seed + n_episodes)), render_callback=record)
     vec_env.close()
-    done = out["done"].numpy()
+    done, success_per_step = out["done"].numpy(), out["success"].numpy()
     last = [int(np.argmax(d)) if d.any() else done.shape[1] - 1 for d in done]
-    success = np.array([bool(out["success"].numpy()[i, t]) for i, t in enumerate(last)])
+    success = np.array([bool(success_per_step[i, t]) for i, t in enumerate(last)])
     return [trace[i][: t + 2] for i, t in enumerate(last)], success, last
 
 

@@ -922,10 +922,21 @@ def _success_row_episodes(r: dict, run: dict | None) -> bool:
             and r["n_episodes"] == run["eval_episodes_per_task"])
 
 
-def _run_name(r: dict, run: dict | None) -> str:
-    """A closed-loop diagnostic row's checkpoint, named by its success row when one was found."""
-    return (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`"
+def _diagnostic_runs(rows: list[dict], success_rows: list[dict]) -> list[tuple[dict, dict | None]]:
+    """Each closed-loop diagnostic row with its checkpoint's success row (None if none matches): the success tables'
+    episodes first, then by env seed, ours before the peers."""
+    measured = [(r, _row_of_checkpoint(success_rows, r["policy_path"], r["date"], r.get("checkpoint_written")))
+                for r in rows]
+    return sorted(measured, key=lambda m: (not _success_row_episodes(*m), m[0]["seed"],
+                                           m[1] is not None and is_peer(m[1]["policy"]), m[0]["policy_path"]))
+
+
+def _checkpoint_cells(r: dict, run: dict | None) -> list[str]:
+    """A closed-loop diagnostic row's first cells: its checkpoint (named by its success row when one was found),
+    that run's training seed, and the env seeds it ran."""
+    name = (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`"
             + demos_clause(row_expert_noise(run)) if run else f"`{r['policy_path']}`")
+    return [name, str(run["seed"]) if run else "", f"{r['seed']}-{r['seed'] + r['n_episodes'] - 1}"]
 
 
 def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
@@ -952,12 +963,7 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     def median(values: list) -> str:
         return f"{statistics.median(values):.1f}" if values else "-"
 
-    measured = [(r, _row_of_checkpoint(success_rows, r["policy_path"], r["date"], r.get("checkpoint_written")))
-                for r in rows]
-    # The success tables' episodes first, then ours before the peers.
-    for r, run in sorted(measured, key=lambda m: (not _success_row_episodes(*m), m[0]["seed"],
-                                                  m[1] is not None and is_peer(m[1]["policy"]), m[0]["policy_path"])):
-        name = _run_name(r, run)
+    for r, run in _diagnostic_runs(rows, success_rows):
         outcome = {won: [e for e in r["episodes"] if (e["stage"] == "success") == won] for won in (True, False)}
         closest = " / ".join(median([e["min_radius_cm"] for e in outcome[w] if e["min_radius_cm"] is not None])
                              for w in (True, False))
@@ -967,8 +973,7 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
         offset = (", ".join(f"{statistics.mean(e['offset_xy_cm'][i] for e in lifted):+.1f}" for i in (0, 1))
                   if lifted else "-")
         ref = run["per_task_success"].get("assembly-v3") if _success_row_episodes(r, run) else None
-        cells = [name, str(run["seed"]) if run else "", f"{r['seed']}-{r['seed'] + r['n_episodes'] - 1}",
-                 *(str(r["stages"].get(s, 0)) for s in stages), closest, offset, demo,
+        cells = [*_checkpoint_cells(r, run), *(str(r["stages"].get(s, 0)) for s in stages), closest, offset, demo,
                  f"{ref:.0f}" if ref is not None else "n/a"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")
@@ -1000,18 +1005,14 @@ def reach_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
            "closest step, mean over the failures (x, y, z; z > 0 is above the goal).",
            "", "| run | seed | env seeds | successes | failures' closest cm | failures' offset cm (x, y, z) "
            "| lerobot-eval % |", "|---" * 7 + "|"]
-    measured = [(r, _row_of_checkpoint(success_rows, r["policy_path"], r["date"], r.get("checkpoint_written")))
-                for r in rows]
-    for r, run in sorted(measured, key=lambda m: (not _success_row_episodes(*m), m[0]["seed"],
-                                                  m[1] is not None and is_peer(m[1]["policy"]),
-                                                  m[1]["seed"] if m[1] else 0, m[0]["policy_path"])):
+    for r, run in _diagnostic_runs(rows, success_rows):
         failed = [e for e in r["episodes"] if not e["success"]]
         closest = ", ".join(f"{e['closest_cm']:.1f}" for e in sorted(failed, key=lambda e: e["closest_cm"]))
         offset = (", ".join(f"{statistics.mean(e['offset_cm'][i] for e in failed):+.1f}" for i in range(3))
                   if failed else "-")
         ref = run["per_task_success"].get("reach-v3") if _success_row_episodes(r, run) else None
-        cells = [_run_name(r, run), str(run["seed"]) if run else "", f"{r['seed']}-{r['seed'] + r['n_episodes'] - 1}",
-                 f"{r['n_episodes'] - len(failed)} / {r['n_episodes']}", closest or "-", offset,
+        cells = [*_checkpoint_cells(r, run), f"{r['n_episodes'] - len(failed)} / {r['n_episodes']}", closest or "-",
+                 offset,
                  f"{ref:.0f}" if ref is not None else "n/a"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")
