@@ -11,7 +11,12 @@ test uses) against the peg (`_target_pos`). MetaWorld counts success when the nu
 
 Per episode it writes the closest xy distance to the peg's axis reached while lifted (`min_radius_cm`), the nut's
 xy offset from the axis at that step (`offset_xy_cm`) and where the nut ended (`final_radius_cm`,
-`final_height_above_peg_cm`).
+`final_height_above_peg_cm`). The offset splits into two parts, because MetaWorld's scripted expert carries the
+*hand* to a fixed point beside the peg and lowers it there, whatever the grasp: where the hand held the nut
+(`grasp_offset_cm`: hand minus the nut's handle, MetaWorld's observed object position, in the table plane, when the
+handle first rose 2 cm) and where it carried the hand (`hand_offset_xy_cm`: hand minus peg at the closest step).
+A grasp a centimetre off the demonstrations' moves the nut by as much, and the expert's behaviour it imitates does
+not correct for it.
 
     python examples/assembly_failures.py --policy_path <run>/checkpoints/last/pretrained_model \
         [--n_episodes 10 --seed 1000 --episode_length 200] [--full_state] [--dataset_root <its dataset>] \
@@ -19,7 +24,9 @@ xy offset from the axis at that step (`offset_xy_cm`) and where the nut ended (`
 
 `--full_state` for checkpoints trained on the 39-D state as `observation.state` (`multi_task_dit` here).
 `--dataset_root` (the checkpoint's training dataset) adds, per episode, how far its peg is from the nearest peg of
-the demonstrations (`demo_peg_distance_cm`): episodes far from every demonstration test interpolation over goals.
+the demonstrations (`demo_peg_distance_cm`): episodes far from every demonstration test interpolation over goals; and
+the demonstrations' own grasp and hand offsets (`demo_grasp_offset_cm`, `demo_hand_offset_xy_cm`: the grasp as
+above, the hand minus the peg at their last, successful frame; means over the demos) to set the episodes' beside.
 `--seed 0 --n_episodes 20` on a `hard` dataset replays the demonstrations' own initial states (`metaworld_demos`
 seeds task i's attempts from `10000 * i`, assembly-v3 is the first task of `hard`, and its expert never failed there).
 """
@@ -40,6 +47,7 @@ from provenance import checkpoint_written, machine, repo_commit, utc_stamp
 
 ALIGN_RADIUS = 0.02  # MetaWorld's `_reward_pos`: aligned = radius < 0.02
 LIFT_HEIGHT = 0.02  # its `lifted`: nut centre above 2 cm
+HAND, NUT_HANDLE, GOAL = slice(0, 3), slice(4, 7), slice(36, 39)  # in MetaWorld's 39-D observation
 
 
 def nut_and_peg(env) -> tuple[np.ndarray, np.ndarray]:
@@ -48,8 +56,24 @@ def nut_and_peg(env) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(sim._get_site_pos("RoundNut"), dtype=float), np.asarray(sim._target_pos, dtype=float)
 
 
-def episode_stage(nut: np.ndarray, peg: np.ndarray, success: bool) -> dict:
-    """Classify one episode from its per-step nut and peg positions, both (T, 3)."""
+def assembly_state(env) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`nut_and_peg` and the env's 39-D MetaWorld observation (what the demonstrations record), all float."""
+    return (*nut_and_peg(env), np.asarray(env.unwrapped.raw_observation, dtype=float))
+
+
+def grasp_offset(hand: np.ndarray, handle: np.ndarray) -> list[float] | None:
+    """Where the hand holds the nut: hand minus nut handle in the table plane, in cm, at the first step the handle
+    is `LIFT_HEIGHT` above its starting height; None if it never is. hand, handle: (T, 3) in metres."""
+    lifted = handle[:, 2] > handle[0, 2] + LIFT_HEIGHT
+    if not lifted.any():
+        return None
+    t = int(np.argmax(lifted))
+    return [round(100 * float(d), 2) for d in hand[t, :2] - handle[t, :2]]
+
+
+def episode_stage(nut: np.ndarray, peg: np.ndarray, success: bool, hand: np.ndarray | None = None) -> dict:
+    """Classify one episode from its per-step nut and peg positions, both (T, 3); with the hand's (T, 3), also
+    where the hand was (minus the peg, xy) at the closest step."""
     radius = np.linalg.norm(peg[:, :2] - nut[:, :2], axis=1)
     lifted = nut[:, 2] > LIFT_HEIGHT
     aligned = lifted & (radius < ALIGN_RADIUS)
@@ -68,28 +92,41 @@ def episode_stage(nut: np.ndarray, peg: np.ndarray, success: bool) -> dict:
         # Nut minus peg in the table plane at that step: a bias shared by a checkpoint's episodes shows here.
         "offset_xy_cm": [round(100 * float(d), 2) for d in nut[closest, :2] - peg[closest, :2]]
         if closest is not None else None,
+        **({"hand_offset_xy_cm": [round(100 * float(d), 2) for d in hand[closest, :2] - peg[closest, :2]]
+            if closest is not None else None} if hand is not None else {}),
         "final_radius_cm": round(100 * float(radius[-1]), 2),
         "final_height_above_peg_cm": round(100 * float(nut[-1, 2] - peg[-1, 2]), 2),
         "max_nut_height_cm": round(100 * float(nut[:, 2].max()), 2),
     }
 
 
-def demo_pegs(dataset_root: str, repo_id: str = "local/metaworld") -> np.ndarray:
-    """Peg positions (n_demos, 3) of the dataset's assembly-v3 episodes: MetaWorld's goal, entries 36:39 of
-    `observation.environment_state`, at each episode's first frame."""
+def demo_assembly_states(dataset_root: str, repo_id: str = "local/metaworld") -> list[np.ndarray]:
+    """The 39-D MetaWorld observation (`observation.environment_state`) of every frame of the dataset's
+    assembly-v3 episodes, one (T, 39) array per episode."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot.envs.metaworld import TASK_DESCRIPTIONS
 
     ds = LeRobotDataset(repo_id, root=dataset_root)
     if "observation.environment_state" not in ds.meta.features:
         raise ValueError(f"{dataset_root} has no observation.environment_state: the peg position is not recorded.")
-    first = [ds[int(i)] for i in ds.meta.episodes["dataset_from_index"]]
-    pegs = [f["observation.environment_state"][36:39].numpy() for f in first
-            if f["task"] == TASK_DESCRIPTIONS["assembly-v3"]]
-    if not pegs:
+    bounds = zip(ds.meta.episodes["dataset_from_index"], ds.meta.episodes["dataset_to_index"])
+    frames = ds.hf_dataset.with_format("numpy")
+    episodes = [np.asarray(frames[int(a) : int(b)]["observation.environment_state"], dtype=float)
+                for a, b in bounds if ds[int(a)]["task"] == TASK_DESCRIPTIONS["assembly-v3"]]
+    if not episodes:
         raise ValueError(f"{dataset_root} has no assembly-v3 episode "
                          f"(instruction {TASK_DESCRIPTIONS['assembly-v3']!r}).")
-    return np.stack(pegs).astype(float)
+    return episodes
+
+
+def demo_reference(episodes: list[np.ndarray]) -> dict:
+    """From the demonstrations' (T, 39) observations: their pegs (n_demos, 3) and their mean grasp offset and
+    hand offset from the peg at the last (successful) frame, both xy in cm (`grasp_offset`)."""
+    grasps = [g for g in (grasp_offset(e[:, HAND], e[:, NUT_HANDLE]) for e in episodes) if g is not None]
+    hands = [100 * (e[-1, HAND][:2] - e[-1, GOAL][:2]) for e in episodes]
+    return {"pegs": np.stack([e[0, GOAL] for e in episodes]),
+            "demo_grasp_offset_cm": [round(float(v), 2) for v in np.mean(grasps, 0)] if grasps else None,
+            "demo_hand_offset_xy_cm": [round(float(v), 2) for v in np.mean(hands, 0)]}
 
 
 def traced_rollout(
@@ -164,23 +201,26 @@ def main() -> None:
     parser.add_argument("--full_state", action="store_true", help="39-D observation.state, no environment_state")
     parser.add_argument("--dataset_root", help="the training dataset: adds each peg's distance to the demos' pegs")
     args = parser.parse_args()
-    pegs = demo_pegs(args.dataset_root) if args.dataset_root else None  # a bad dataset fails before any rollout
+    # a bad dataset fails before any rollout
+    demos = demo_reference(demo_assembly_states(args.dataset_root)) if args.dataset_root else None
 
     trace, success, last_step = traced_rollout(args.policy_path, "assembly-v3", args.n_episodes, args.seed,
-                                               args.episode_length, args.full_state, nut_and_peg)
+                                               args.episode_length, args.full_state, assembly_state)
     episodes = []
     for i in range(args.n_episodes):
-        nut = np.stack([s[0] for s in trace[i]])
-        peg = np.stack([s[1] for s in trace[i]])
-        episode = {"seed": args.seed + i, "steps": last_step[i] + 1, **episode_stage(nut, peg, bool(success[i]))}
-        if pegs is not None:
-            nearest = np.linalg.norm(pegs[:, :2] - peg[0, :2], axis=1).min()
+        nut, peg, obs = (np.stack([s[k] for s in trace[i]]) for k in range(3))
+        episode = {"seed": args.seed + i, "steps": last_step[i] + 1,
+                   **episode_stage(nut, peg, bool(success[i]), hand=obs[:, HAND]),
+                   "grasp_offset_cm": grasp_offset(obs[:, HAND], obs[:, NUT_HANDLE])}
+        if demos is not None:
+            nearest = np.linalg.norm(demos["pegs"][:, :2] - peg[0, :2], axis=1).min()
             episode["demo_peg_distance_cm"] = round(100 * float(nearest), 2)
         episodes.append(episode)
     row = {
         "policy_path": args.policy_path, "checkpoint_written": checkpoint_written(args.policy_path),
         "task": "assembly-v3", "n_episodes": args.n_episodes, "seed": args.seed,
         "episode_length": args.episode_length, "dataset_root": args.dataset_root,
+        **({k: demos[k] for k in ("demo_grasp_offset_cm", "demo_hand_offset_xy_cm")} if demos else {}),
         "stages": dict(Counter(e["stage"] for e in episodes)),
         "success_rate": 100.0 * float(np.mean([e["stage"] == "success" for e in episodes])),
         "episodes": episodes, "command": "python examples/assembly_failures.py " + " ".join(sys.argv[1:]),

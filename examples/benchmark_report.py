@@ -559,6 +559,7 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
         return tuple(p for p in (HEADLINE[tier], INFERENCE_ONLY_OF.get(HEADLINE[tier])) if p)
 
     by_set: dict[tuple, dict[tuple, dict[str, list[float]]]] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
+    horizon_seeds: dict[tuple, dict[str, set[int]]] = defaultdict(lambda: defaultdict(set))  # of the rows shown
     for r in rows:
         horizon = _policy_flag(r["flags"], "n_action_steps")
         if horizon is None or not (r["policy"] in ours_candidates(r["tier"]) or is_peer(r["policy"])):
@@ -569,10 +570,9 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
         if other:  # another setting changed too (e.g. DDIM steps): not a horizon alone
             continue
         by_set[run_of(r)][(horizon, ensembled)][r["policy"]].append(r["mean_success"])
+        horizon_seeds[run_of(r)][r["policy"]].add(r["seed"])
     for key, settings in by_set.items():
-        seeds = {p: {r["seed"] for r in rows if run_of(r) == key and r["policy"] == p}
-                 for p in {p for v in settings.values() for p in v}}
-        for p, s in seeds.items():
+        for p, s in horizon_seeds[key].items():  # the trained value over the seeds the horizons ran on
             recorded = [r for r in success_rows if run_of(r) == key and r["policy"] == p and r["seed"] in s]
             if recorded:
                 settings[(_policy_flag(recorded[0]["train_cmd"], "n_action_steps"), None)][p] = [
@@ -924,9 +924,11 @@ def _success_row_episodes(r: dict, run: dict | None) -> bool:
 
 def _diagnostic_runs(rows: list[dict], success_rows: list[dict]) -> list[tuple[dict, dict | None]]:
     """Each closed-loop diagnostic row with its checkpoint's success row (None if none matches): the success tables'
-    episodes first, then by env seed, ours before the peers."""
+    episodes first, then by env seed, ours before the peers. Of rows that re-ran one checkpoint on the same episodes
+    only the last is shown (a re-run that records more per episode supersedes the older row)."""
+    latest = {(r["policy_path"], r.get("checkpoint_written"), r["seed"], r["n_episodes"]): r for r in rows}
     measured = [(r, _row_of_checkpoint(success_rows, r["policy_path"], r["date"], r.get("checkpoint_written")))
-                for r in rows]
+                for r in latest.values()]
     return sorted(measured, key=lambda m: (not _success_row_episodes(*m), m[0]["seed"],
                                            m[1] is not None and is_peer(m[1]["policy"]), m[0]["policy_path"]))
 
@@ -955,10 +957,19 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
            "the episodes of each outcome. Offset: the nut's xy position minus the peg's at that step, mean over all "
            "episodes (a bias the checkpoint's placements share shows here; the nut starts at x = 0, y = 60 cm, the "
            "pegs lie at x from -10 to +10 cm and y from 75 to 84 cm, so -y is stopping short of the peg). Demo peg: "
-           "the xy distance of the episode's peg to the nearest demonstration's peg, median per outcome.",
+           "the xy distance of the episode's peg to the nearest demonstration's peg, median per outcome. The offset "
+           "splits into two shares, since MetaWorld's scripted expert carries the hand, not the nut, to a fixed "
+           "point beside the peg: from the grasp, how far the nut sat from the demonstrations' grasp (the "
+           "demonstrations' hand-minus-handle offset when the nut's handle first rose 2 cm, minus the episode's: a "
+           "hand that closed 1 cm short moves the nut 1 cm on); from the hand, the hand's position minus the peg's "
+           "at the closest step, minus the demonstrations' at their last, successful frame. Both are means over the "
+           "lifted episodes (rows measured before these fields existed: n/a). They do not add up to the offset "
+           "exactly: the nut can turn in the gripper (which moves its centre about the handle), and the closest step "
+           "is not the demonstrations' last frame; neither remainder is measured apart.",
            "", "| run | seed | env seeds | " + " | ".join(stages) + " | closest cm, successes / failures "
-           "| offset cm (x, y) | demo peg cm, successes / failures | lerobot-eval % |",
-           "|---" * (len(stages) + 7) + "|"]
+           "| offset cm (x, y) | from the grasp cm (x, y) | from the hand cm (x, y) "
+           "| demo peg cm, successes / failures | lerobot-eval % |",
+           "|---" * (len(stages) + 9) + "|"]
 
     def median(values: list) -> str:
         return f"{statistics.median(values):.1f}" if values else "-"
@@ -969,12 +980,20 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
                              for w in (True, False))
         demo = " / ".join(median([e["demo_peg_distance_cm"] for e in outcome[w] if "demo_peg_distance_cm" in e])
                           for w in (True, False))
-        lifted = [e for e in r["episodes"] if e["offset_xy_cm"] is not None]
-        offset = (", ".join(f"{statistics.mean(e['offset_xy_cm'][i] for e in lifted):+.1f}" for i in (0, 1))
-                  if lifted else "-")
+        def mean_xy(key: str, reference: list[float] | None = None, sign: int = 1) -> str:
+            """The episodes' mean of `key` (x, y), minus `reference`, times `sign`."""
+            values = [e[key] for e in r["episodes"] if e.get(key) is not None]
+            if not values:
+                return "-" if key in r["episodes"][0] else "n/a"
+            ref_xy = reference or [0.0, 0.0]
+            return ", ".join(f"{sign * (statistics.mean(v[i] for v in values) - ref_xy[i]):+.1f}" for i in (0, 1))
+
+        has_demos = r.get("demo_grasp_offset_cm") is not None
+        grasp = mean_xy("grasp_offset_cm", r.get("demo_grasp_offset_cm"), -1) if has_demos else "n/a"
+        hand = mean_xy("hand_offset_xy_cm", r.get("demo_hand_offset_xy_cm")) if has_demos else "n/a"
         ref = run["per_task_success"].get("assembly-v3") if _success_row_episodes(r, run) else None
-        cells = [*_checkpoint_cells(r, run), *(str(r["stages"].get(s, 0)) for s in stages), closest, offset, demo,
-                 f"{ref:.0f}" if ref is not None else "n/a"]
+        cells = [*_checkpoint_cells(r, run), *(str(r["stages"].get(s, 0)) for s in stages), closest,
+                 mean_xy("offset_xy_cm"), grasp, hand, demo, f"{ref:.0f}" if ref is not None else "n/a"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")
     return "\n".join(out)

@@ -450,12 +450,13 @@ def test_horizon_table_holds_ours_against_the_peers_at_each_number_of_actions_ru
     rows = [line(OURS, 1, "--policy.n_action_steps=4", 84), line(OURS, 2, "--policy.n_action_steps=4", 86),
             line("act", 1, "--policy.n_action_steps=4", 90), line("act", 2, "--policy.n_action_steps=4", 80),
             line("act", 1, ens, 60),
-            line(OURS, 1, "--policy.n_action_steps=4 --policy.num_inference_steps=5", 0)]  # not a horizon alone
+            line(OURS, 3, "--policy.n_action_steps=4 --policy.num_inference_steps=5", 0)]  # not a horizon alone
     md = horizon_table(rows, recorded)
     assert f"| actions run per prediction | `{OURS}` | `act` | `{OURS}` minus best peer |" in md
     assert "| 1 + ACT's temporal ensembling (coeff 0.01) |  | 60.0 (1 seed) |  |" in md
     assert "| 4 | 85.0 (2 seeds) | 85.0 (2 seeds) | +0.0 |" in md
-    # the trained horizon is the success rows of the seeds measured at other horizons (seed 3 was not)
+    # the trained horizon is the success rows of the seeds measured at other horizons (seed 3 was not: only at
+    # another setting, which does not enter the table)
     assert "| 8 | 85.0 (2 seeds) | 70.0 (2 seeds) | +15.0 |" in md
     assert "Not measured yet" in horizon_table([], recorded)
 
@@ -505,8 +506,16 @@ def test_assembly_failure_table_counts_the_stages_and_checks_the_rollout_against
            "episodes": [episode("success", 1.0, 1.0), episode("not_aligned", 2.5, 3.0)]}
     md = assembly_failure_table([row, {**row, "seed": 0}], success)
     assert (f"| Tier S `hard` 4000 steps `{OURS}` | 1 | 1000-1001 | 1 | 0 | 1 | 0 | 1.0 / 2.5 | +2.0, -1.0 "
-            "| 1.0 / 1.0 | 50 |") in md
-    assert "| 1 | 0-1 | 1 | 0 | 1 | 0 |" in md and md.count("| n/a |") == 1  # other env seeds: no lerobot-eval row
+            "| n/a | n/a | 1.0 / 1.0 | 50 |") in md  # a row from before the grasp and hand were recorded
+    assert "| 1 | 0-1 | 1 | 0 | 1 | 0 |" in md and md.count("| 1.0 / 1.0 | n/a |") == 1  # other env seeds: no lerobot-eval %
+    # A re-run of the same checkpoint and episodes that records the grasp and hand replaces the older row; the
+    # grasp's share is the demos' grasp minus the episodes' (a hand 1 cm further back moves the nut 1 cm on).
+    rerun = {**row, "date": "2026-12-24 19:00 UTC", "demo_grasp_offset_cm": [-1.0, 0.0],
+             "demo_hand_offset_xy_cm": [12.0, 0.0],
+             "episodes": [{**e, "grasp_offset_cm": [g, 0.0], "hand_offset_xy_cm": [h, -1.0]}
+                          for e, g, h in zip(row["episodes"], (-1.0, -2.0), (12.0, 14.0))]}
+    md = assembly_failure_table([row, rerun], success)
+    assert "| 1.0 / 2.5 | +2.0, -1.0 | +0.5, -0.0 | +1.0, -1.0 | 1.0 / 1.0 | 50 |" in md and md.count("1000-1001") == 1
     retrained = {**row, "checkpoint_written": "2026-12-21 20:30 UTC"}  # after its run's success row
     assert f"| `{path}` |  | 1000-1001 |" in assembly_failure_table([retrained], success)  # no run: no seed, no %
     assert "Tier S `hard`" in assembly_failure_table([{**row, "checkpoint_written": "2026-12-21 19:00 UTC"}], success)

@@ -182,3 +182,20 @@ def test_assembly_episode_stage_is_the_first_stage_not_reached():
     assert episode_stage(over, peg, success=False)["stage"] == "not_lowered"
     assert episode_stage(over, peg, success=True)["stage"] == "success"
     assert row["offset_xy_cm"] == [2.5, 0.0]
+    hand = near + [0.12, 0.0, 0.05]
+    assert episode_stage(near, peg, success=False, hand=hand)["hand_offset_xy_cm"] == [14.5, 0.0]
+
+
+def test_assembly_grasp_offset_is_read_where_the_handle_first_rises_and_the_demos_give_the_reference():
+    import numpy as np
+    from assembly_failures import demo_reference, grasp_offset
+
+    handle = np.array([[0.13, 0.6, 0.02], [0.13, 0.6, 0.03], [0.13, 0.6, 0.05], [0.2, 0.7, 0.1]])
+    hand = handle + [[-0.02, 0.0, 0.0], [-0.02, 0.0, 0.0], [-0.011, 0.001, 0.0], [-0.011, 0.0, 0.0]]
+    assert grasp_offset(hand, handle) == [-1.1, 0.1]  # step 2: 3 cm above its start (step 1 is only 1 cm)
+    assert grasp_offset(hand, np.tile(handle[:1], (4, 1))) is None  # never lifted
+    demo = np.zeros((4, 39))
+    demo[:, 0:3], demo[:, 4:7], demo[:, 36:39] = hand, handle, [0.08, 0.8, 0.1]
+    ref = demo_reference([demo, demo])
+    assert ref["demo_grasp_offset_cm"] == [-1.1, 0.1] and ref["pegs"].shape == (2, 3)
+    assert ref["demo_hand_offset_xy_cm"] == [round(100 * (0.189 - 0.08), 2), round(100 * (0.7 - 0.8), 2)]
