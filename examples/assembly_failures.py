@@ -11,8 +11,9 @@ test uses) against the peg (`_target_pos`). MetaWorld counts success when the nu
 
 Per episode it writes the closest xy distance to the peg's axis reached while lifted (`min_radius_cm`), the nut's
 xy offset from the axis at that step (`offset_xy_cm`) and where the nut ended (`final_radius_cm`,
-`final_height_above_peg_cm`). The offset splits into two parts, because MetaWorld's scripted expert carries the
-*hand* to a fixed point beside the peg and lowers it there, whatever the grasp: where the hand held the nut
+`final_height_above_peg_cm`). The offset splits into two parts, because MetaWorld's scripted expert
+(`SawyerAssemblyV3Policy`) carries the *hand* to a point 12 cm beside the peg and lowers it once within 2 cm of it,
+whatever the grasp: where the hand held the nut
 (`grasp_offset_cm`: hand minus the nut's handle, MetaWorld's observed object position, in the table plane, when the
 handle first rose 2 cm) and where it carried the hand (`hand_offset_xy_cm`: hand minus peg at the closest step).
 A grasp a centimetre off the demonstrations' moves the nut by as much, and the expert's behaviour it imitates does
@@ -26,7 +27,8 @@ not correct for it.
 `--dataset_root` (the checkpoint's training dataset) adds, per episode, how far its peg is from the nearest peg of
 the demonstrations (`demo_peg_distance_cm`): episodes far from every demonstration test interpolation over goals; and
 the demonstrations' own grasp and hand offsets (`demo_grasp_offset_cm`, `demo_hand_offset_xy_cm`: the grasp as
-above, the hand minus the peg at their last, successful frame; means over the demos) to set the episodes' beside.
+above, the hand minus the peg at their last, successful frame; means over the demos), the references the
+episodes' offsets are read against.
 `--seed 0 --n_episodes 20` on a `hard` dataset replays the demonstrations' own initial states (`metaworld_demos`
 seeds task i's attempts from `10000 * i`, assembly-v3 is the first task of `hard`, and its expert never failed there).
 """

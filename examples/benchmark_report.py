@@ -974,26 +974,27 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     def median(values: list) -> str:
         return f"{statistics.median(values):.1f}" if values else "-"
 
+    def mean_xy(r: dict, key: str, reference: list[float] | None = None, sign: int = 1) -> str:
+        """The mean over r's episodes of their (x, y) `key`, minus `reference`, times `sign`; "-" where no episode
+        has a value (none lifted), "n/a" where the row predates the field."""
+        values = [e[key] for e in r["episodes"] if e.get(key) is not None]
+        if not values:
+            return "-" if key in r["episodes"][0] else "n/a"
+        ref_xy = reference or [0.0, 0.0]
+        return ", ".join(f"{sign * (statistics.mean(v[i] for v in values) - ref_xy[i]):+.1f}" for i in (0, 1))
+
     for r, run in _diagnostic_runs(rows, success_rows):
         outcome = {won: [e for e in r["episodes"] if (e["stage"] == "success") == won] for won in (True, False)}
         closest = " / ".join(median([e["min_radius_cm"] for e in outcome[w] if e["min_radius_cm"] is not None])
                              for w in (True, False))
         demo = " / ".join(median([e["demo_peg_distance_cm"] for e in outcome[w] if "demo_peg_distance_cm" in e])
                           for w in (True, False))
-        def mean_xy(key: str, reference: list[float] | None = None, sign: int = 1) -> str:
-            """The episodes' mean of `key` (x, y), minus `reference`, times `sign`."""
-            values = [e[key] for e in r["episodes"] if e.get(key) is not None]
-            if not values:
-                return "-" if key in r["episodes"][0] else "n/a"
-            ref_xy = reference or [0.0, 0.0]
-            return ", ".join(f"{sign * (statistics.mean(v[i] for v in values) - ref_xy[i]):+.1f}" for i in (0, 1))
-
         has_demos = r.get("demo_grasp_offset_cm") is not None
-        grasp = mean_xy("grasp_offset_cm", r.get("demo_grasp_offset_cm"), -1) if has_demos else "n/a"
-        hand = mean_xy("hand_offset_xy_cm", r.get("demo_hand_offset_xy_cm")) if has_demos else "n/a"
+        grasp = mean_xy(r, "grasp_offset_cm", r.get("demo_grasp_offset_cm"), -1) if has_demos else "n/a"
+        hand = mean_xy(r, "hand_offset_xy_cm", r.get("demo_hand_offset_xy_cm")) if has_demos else "n/a"
         ref = run["per_task_success"].get("assembly-v3") if _success_row_episodes(r, run) else None
         cells = [*_checkpoint_cells(r, run), *(str(r["stages"].get(s, 0)) for s in stages), closest,
-                 mean_xy("offset_xy_cm"), grasp, hand, demo, f"{ref:.0f}" if ref is not None else "n/a"]
+                 mean_xy(r, "offset_xy_cm"), grasp, hand, demo, f"{ref:.0f}" if ref is not None else "n/a"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")
     return "\n".join(out)
