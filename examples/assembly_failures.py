@@ -21,9 +21,12 @@ not correct for it.
 
     python examples/assembly_failures.py --policy_path <run>/checkpoints/last/pretrained_model \
         [--n_episodes 10 --seed 1000 --episode_length 200] [--full_state] [--dataset_root <its dataset>] \
+        [--policy_setting n_action_steps=1 --policy_setting temporal_ensemble_coeff=0.01] \
         [--out examples/results/assembly_failures.jsonl]
 
 `--full_state` for checkpoints trained on the 39-D state as `observation.state` (`multi_task_dit` here).
+`--policy_setting KEY=VALUE` (repeatable) runs the checkpoint under an inference setting, as
+`lerobot-eval --policy.KEY=VALUE` would (the rows of examples/benchmark_inference.py).
 `--dataset_root` (the checkpoint's training dataset) adds, per episode, how far its peg is from the nearest peg of
 the demonstrations (`demo_peg_distance_cm`): episodes far from every demonstration test interpolation over goals; and
 the demonstrations' own grasp and hand offsets (`demo_grasp_offset_cm`, `demo_hand_offset_xy_cm`: the grasp as
@@ -36,6 +39,7 @@ seeds task i's attempts from `10000 * i`, assembly-v3 is the first task of `hard
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections import Counter
@@ -131,15 +135,31 @@ def demo_reference(episodes: list[np.ndarray]) -> dict:
             "demo_hand_offset_xy_cm": [round(float(v), 2) for v in np.mean(hands, 0)]}
 
 
+def policy_settings(pairs: list[str] | None) -> dict[str, Any]:
+    """`KEY=VALUE` strings as policy config fields; a value is read as JSON where it parses (`1`, `0.01`, `true`),
+    else kept as a string."""
+    settings = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--policy_setting {pair!r}: expected KEY=VALUE, e.g. n_action_steps=1.")
+        try:
+            settings[key] = json.loads(value)
+        except json.JSONDecodeError:
+            settings[key] = value
+    return settings
+
+
 def traced_rollout(
     policy_path: str, task: str, n_episodes: int, seed: int, episode_length: int, full_state: bool,
-    observe: Callable[[Any], Any],
+    observe: Callable[[Any], Any], settings: dict[str, Any] | None = None,
 ) -> tuple[list[list[Any]], np.ndarray, list[int]]:
     """Runs `n_episodes` state-only episodes of `task` as one batch through LeRobot's eval rollout (env seeds
     seed, seed + 1, ..., the policy's sampling noise seeded as lerobot-eval does) and calls `observe(sub_env)` on
-    each episode's env after the reset and after every step. Returns per episode the observations up to its last
-    step (`trace[i][t + 1]` is what `observe` saw after action t), whether it succeeded (n_episodes,) bool, and
-    the index of its last step."""
+    each episode's env after the reset and after every step; `settings` replaces fields of the checkpoint's config
+    (its own validation runs: e.g. temporal ensembling needs n_action_steps=1). Returns per episode the
+    observations up to its last step (`trace[i][t + 1]` is what `observe` saw after action t), whether it
+    succeeded (n_episodes,) bool, and the index of its last step."""
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.envs.factory import make_env_pre_post_processors
     from lerobot.policies.factory import make_policy, make_pre_post_processors
@@ -151,6 +171,10 @@ def traced_rollout(
     env_cfg = MetaworldCamerasEnvConfig(task=task, cameras=[], episode_length=episode_length,
                                         environment_state=not full_state, full_state=full_state)
     policy_cfg = PreTrainedConfig.from_pretrained(policy_path)
+    unknown = sorted(set(settings or {}) - {f.name for f in dataclasses.fields(policy_cfg)})
+    if unknown:
+        raise ValueError(f"--policy_setting {unknown}: not fields of {type(policy_cfg).__name__} ({policy_path}).")
+    policy_cfg = dataclasses.replace(policy_cfg, **(settings or {}))
     policy_cfg.pretrained_path = policy_path
     policy_cfg.device = "cpu"
     set_seed(seed)  # as lerobot-eval: the policy's sampling noise starts from this seed
@@ -184,6 +208,8 @@ def add_rollout_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n_episodes", type=int, default=10, help="run as one batch of envs, as lerobot-eval does")
     parser.add_argument("--seed", type=int, default=1000, help="as lerobot-eval --seed: episode i gets seed + i")
     parser.add_argument("--episode_length", type=int, default=200)
+    parser.add_argument("--policy_setting", action="append", metavar="KEY=VALUE",
+                        help="an inference setting, as lerobot-eval --policy.KEY=VALUE (repeatable)")
     parser.add_argument("--out", type=Path, help="append one JSON line here")
 
 
@@ -203,11 +229,12 @@ def main() -> None:
     parser.add_argument("--full_state", action="store_true", help="39-D observation.state, no environment_state")
     parser.add_argument("--dataset_root", help="the training dataset: adds each peg's distance to the demos' pegs")
     args = parser.parse_args()
+    settings = policy_settings(args.policy_setting)
     # a bad dataset fails before any rollout
     demos = demo_reference(demo_assembly_states(args.dataset_root)) if args.dataset_root else None
 
     trace, success, last_step = traced_rollout(args.policy_path, "assembly-v3", args.n_episodes, args.seed,
-                                               args.episode_length, args.full_state, assembly_state)
+                                               args.episode_length, args.full_state, assembly_state, settings)
     episodes = []
     for i in range(args.n_episodes):
         nut, peg, obs = (np.stack([s[k] for s in trace[i]]) for k in range(3))
@@ -222,6 +249,7 @@ def main() -> None:
         "policy_path": args.policy_path, "checkpoint_written": checkpoint_written(args.policy_path),
         "task": "assembly-v3", "n_episodes": args.n_episodes, "seed": args.seed,
         "episode_length": args.episode_length, "dataset_root": args.dataset_root,
+        **({"policy_settings": settings} if settings else {}),
         **({k: demos[k] for k in ("demo_grasp_offset_cm", "demo_hand_offset_xy_cm")} if demos else {}),
         "stages": dict(Counter(e["stage"] for e in episodes)),
         "success_rate": 100.0 * float(np.mean([e["stage"] == "success" for e in episodes])),

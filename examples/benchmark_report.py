@@ -919,17 +919,24 @@ def decoder_reliance_table(rows: list[dict], success_rows: list[dict]) -> str:
 
 def _success_row_episodes(r: dict, run: dict | None) -> bool:
     """Whether a closed-loop diagnostic row `r` ran the episodes of its checkpoint's success row `run`
-    (lerobot-eval's env seeds and episode count)."""
+    (lerobot-eval's env seeds and episode count) under the setting that row was scored with (no
+    `--policy_setting`)."""
     eval_seed = re.search(r"--seed=(\d+)", run["eval_cmd"]) if run else None
     return (bool(eval_seed) and r["seed"] == int(eval_seed.group(1))
-            and r["n_episodes"] == run["eval_episodes_per_task"])
+            and r["n_episodes"] == run["eval_episodes_per_task"] and not r.get("policy_settings"))
+
+
+def _settings_key(r: dict) -> tuple:
+    """A diagnostic row's inference setting (`--policy_setting`), hashable; () for the trained one."""
+    return tuple(sorted((k, json.dumps(v)) for k, v in (r.get("policy_settings") or {}).items()))
 
 
 def _diagnostic_runs(rows: list[dict], success_rows: list[dict]) -> list[tuple[dict, dict | None]]:
     """Each closed-loop diagnostic row with its checkpoint's success row (None if none matches): the success tables'
     episodes first, then by env seed, ours before the peers. Of rows that re-ran one checkpoint on the same episodes
     only the last is shown (a re-run that records more per episode supersedes the older row)."""
-    latest = {(r["policy_path"], r.get("checkpoint_written"), r["seed"], r["n_episodes"]): r for r in rows}
+    latest = {(r["policy_path"], r.get("checkpoint_written"), r["seed"], r["n_episodes"], _settings_key(r)): r
+              for r in rows}
     measured = [(r, _row_of_checkpoint(success_rows, r["policy_path"], r["date"], r.get("checkpoint_written")))
                 for r in latest.values()]
     return sorted(measured, key=lambda m: (not _success_row_episodes(*m), m[0]["seed"],
@@ -941,6 +948,8 @@ def _checkpoint_cells(r: dict, run: dict | None) -> list[str]:
     that run's training seed, and the env seeds it ran."""
     name = (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`"
             + demos_clause(row_expert_noise(run)) if run else f"`{r['policy_path']}`")
+    if r.get("policy_settings"):
+        name += ", run with `" + " ".join(f"--policy.{k}={v}" for k, v in r["policy_settings"].items()) + "`"
     return [name, str(run["seed"]) if run else "", f"{r['seed']}-{r['seed'] + r['n_episodes'] - 1}"]
 
 
@@ -968,7 +977,9 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
            "at the closest step, minus the demonstrations' at their last, successful frame. Both are means over the "
            "lifted episodes (rows measured before these fields existed: n/a). They do not add up to the offset "
            "exactly: the nut can turn in the gripper (which moves its centre about the handle), and the closest step "
-           "is not the demonstrations' last frame; neither remainder is measured apart.",
+           "is not the demonstrations' last frame; neither remainder is measured apart. A row run with an inference "
+           "setting (`--policy_setting`) names it; its lerobot-eval cell is n/a, as the success row was scored at "
+           "the trained setting (that setting's own success is in the inference settings table).",
            "", "| run | seed | env seeds | " + " | ".join(stages) + " | closest cm, successes / failures "
            "| offset cm (x, y) | from the grasp cm (x, y) | from the hand cm (x, y) "
            "| demo peg cm, successes / failures | lerobot-eval % |",

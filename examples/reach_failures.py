@@ -12,7 +12,7 @@ the observation gives it (`observation.state` 0:3, the hand body) onto the goal,
 records how far the hand body sits above the tool centre (`hand_above_tcp_cm`, at the first episode's reset).
 
     python examples/reach_failures.py --policy_path <run>/checkpoints/last/pretrained_model \\
-        [--n_episodes 10 --seed 1000 --episode_length 200] \\
+        [--n_episodes 10 --seed 1000 --episode_length 200] [--policy_setting KEY=VALUE ...] \\
         [--out examples/results/reach_failures.jsonl]
 """
 
@@ -23,7 +23,7 @@ import sys
 
 import numpy as np
 
-from assembly_failures import add_rollout_arguments, report_row, traced_rollout
+from assembly_failures import add_rollout_arguments, policy_settings, report_row, traced_rollout
 from provenance import checkpoint_written, machine, repo_commit, utc_stamp
 
 
@@ -57,10 +57,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_rollout_arguments(parser)
     args = parser.parse_args()
+    settings = policy_settings(args.policy_setting)
 
     trace, success, last_step = traced_rollout(args.policy_path, "reach-v3", args.n_episodes, args.seed,
                                                args.episode_length, False,
-                                               lambda env: (*tcp_and_goal(env), hand_above_tcp_cm(env)))
+                                               lambda env: (*tcp_and_goal(env), hand_above_tcp_cm(env)), settings)
     episodes = []
     for i in range(args.n_episodes):
         tcp = np.stack([s[0] for s in trace[i]])
@@ -70,7 +71,8 @@ def main() -> None:
     row = {
         "policy_path": args.policy_path, "checkpoint_written": checkpoint_written(args.policy_path),
         "task": "reach-v3", "n_episodes": args.n_episodes, "seed": args.seed,
-        "episode_length": args.episode_length, "hand_above_tcp_cm": trace[0][0][2],
+        "episode_length": args.episode_length, **({"policy_settings": settings} if settings else {}),
+        "hand_above_tcp_cm": trace[0][0][2],
         "success_rate": 100.0 * float(np.mean([e["success"] for e in episodes])),
         "episodes": episodes, "command": "python examples/reach_failures.py " + " ".join(sys.argv[1:]),
         "date": utc_stamp(), "machine": machine(), "commit": repo_commit(),

@@ -516,6 +516,12 @@ def test_assembly_failure_table_counts_the_stages_and_checks_the_rollout_against
                           for e, g, h in zip(row["episodes"], (-1.0, -2.0), (12.0, 14.0))]}
     md = assembly_failure_table([row, rerun], success)
     assert "| 1.0 / 2.5 | +2.0, -1.0 | +0.5, -0.0 | +1.0, -1.0 | 1.0 / 1.0 | 50 |" in md and md.count("1000-1001") == 1
+    # the same episodes under an inference setting: a row of its own, named, not held against the success row
+    ensembled = {**rerun, "policy_settings": {"n_action_steps": 1, "temporal_ensemble_coeff": 0.01}}
+    md = assembly_failure_table([rerun, ensembled], success)
+    assert md.count("1000-1001") == 2
+    assert (f"`{OURS}`, run with `--policy.n_action_steps=1 --policy.temporal_ensemble_coeff=0.01` | 1 | 1000-1001 |"
+            in md) and "| 1.0 / 1.0 | n/a |" in md
     retrained = {**row, "checkpoint_written": "2026-12-21 20:30 UTC"}  # after its run's success row
     assert f"| `{path}` |  | 1000-1001 |" in assembly_failure_table([retrained], success)  # no run: no seed, no %
     assert "Tier S `hard`" in assembly_failure_table([{**row, "checkpoint_written": "2026-12-21 19:00 UTC"}], success)

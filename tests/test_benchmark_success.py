@@ -186,6 +186,17 @@ def test_assembly_episode_stage_is_the_first_stage_not_reached():
     assert episode_stage(near, peg, success=False, hand=hand)["hand_offset_xy_cm"] == [14.5, 0.0]
 
 
+def test_diagnostic_policy_settings_read_values_as_json_and_reject_a_bare_key():
+    import pytest
+    from assembly_failures import policy_settings
+
+    assert policy_settings(None) == {}
+    assert policy_settings(["n_action_steps=1", "temporal_ensemble_coeff=0.01", "ddim_timestep_spacing=trailing"]) == {
+        "n_action_steps": 1, "temporal_ensemble_coeff": 0.01, "ddim_timestep_spacing": "trailing"}
+    with pytest.raises(ValueError, match="'n_action_steps': expected KEY=VALUE"):
+        policy_settings(["n_action_steps"])
+
+
 def test_assembly_grasp_offset_is_read_where_the_handle_first_rises_and_the_demos_give_the_reference():
     import numpy as np
     from assembly_failures import demo_reference, grasp_offset
