@@ -540,8 +540,8 @@ def inference_settings_table(rows: list[dict]) -> str:
                    f"{mean - recorded:+.1f} | {se2} |")
     out.append("\nDifference: the setting's mean minus the recorded rows' mean over the same seeds; 2 SE from the "
                "spread of the per-seed differences. An empty setting re-runs the recorded command, so its difference "
-               "is run-to-run noise of the evaluation itself. A `--seed=S` setting runs other episodes (env seeds from S "
-               "instead of 1000: other object and goal positions), on which no variant was picked: its difference "
+               "is run-to-run noise of the evaluation itself. A `--seed=S` setting runs other episodes (env seeds from "
+               "S instead of 1000: other object and goal positions), on which no variant was picked: its difference "
                "is that of the episodes, and ours against a peer there is a margin free of that selection. "
                "Commands: `examples/benchmark_inference.py` (its "
                "docstring), one `lerobot-eval` per seed and setting, e.g. `" + rows[0]["eval_cmd"] + "` ("

@@ -507,7 +507,8 @@ def test_assembly_failure_table_counts_the_stages_and_checks_the_rollout_against
     md = assembly_failure_table([row, {**row, "seed": 0}], success)
     assert (f"| Tier S `hard` 4000 steps `{OURS}` | 1 | 1000-1001 | 1 | 0 | 1 | 0 | 1.0 / 2.5 | +2.0, -1.0 "
             "| n/a | n/a | 1.0 / 1.0 | 50 |") in md  # a row from before the grasp and hand were recorded
-    assert "| 1 | 0-1 | 1 | 0 | 1 | 0 |" in md and md.count("| 1.0 / 1.0 | n/a |") == 1  # other env seeds: no lerobot-eval %
+    # other env seeds: no lerobot-eval %
+    assert "| 1 | 0-1 | 1 | 0 | 1 | 0 |" in md and md.count("| 1.0 / 1.0 | n/a |") == 1
     # A re-run of the same checkpoint and episodes that records the grasp and hand replaces the older row; the
     # grasp's share is the demos' grasp minus the episodes' (a hand 1 cm further back moves the nut 1 cm on).
     rerun = {**row, "date": "2026-12-24 19:00 UTC", "demo_grasp_offset_cm": [-1.0, 0.0],
