@@ -213,6 +213,18 @@ def add_rollout_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="append one JSON line here")
 
 
+def rollout_row(args: argparse.Namespace, script: str, task: str, settings: dict[str, Any], **fields: Any) -> dict:
+    """One diagnostic's JSON line: the checkpoint and episodes `add_rollout_arguments` read, the inference setting
+    (if any), the diagnostic's own `fields`, and the command, date, machine and commit that produced it."""
+    return {
+        "policy_path": args.policy_path, "checkpoint_written": checkpoint_written(args.policy_path),
+        "task": task, "n_episodes": args.n_episodes, "seed": args.seed, "episode_length": args.episode_length,
+        **({"policy_settings": settings} if settings else {}), **fields,
+        "command": f"python examples/{script} " + " ".join(sys.argv[1:]),
+        "date": utc_stamp(), "machine": machine(), "commit": repo_commit(),
+    }
+
+
 def report_row(row: dict, summary_keys: tuple[str, ...], out: Path | None) -> None:
     """Prints the row's `summary_keys` and then each of its episodes; appends the whole row to `out` if given."""
     print(json.dumps({k: row[k] for k in summary_keys}))
@@ -245,17 +257,12 @@ def main() -> None:
             nearest = np.linalg.norm(demos["pegs"][:, :2] - peg[0, :2], axis=1).min()
             episode["demo_peg_distance_cm"] = round(100 * float(nearest), 2)
         episodes.append(episode)
-    row = {
-        "policy_path": args.policy_path, "checkpoint_written": checkpoint_written(args.policy_path),
-        "task": "assembly-v3", "n_episodes": args.n_episodes, "seed": args.seed,
-        "episode_length": args.episode_length, "dataset_root": args.dataset_root,
-        **({"policy_settings": settings} if settings else {}),
+    row = rollout_row(
+        args, "assembly_failures.py", "assembly-v3", settings, dataset_root=args.dataset_root,
         **({k: demos[k] for k in ("demo_grasp_offset_cm", "demo_hand_offset_xy_cm")} if demos else {}),
-        "stages": dict(Counter(e["stage"] for e in episodes)),
-        "success_rate": 100.0 * float(np.mean([e["stage"] == "success" for e in episodes])),
-        "episodes": episodes, "command": "python examples/assembly_failures.py " + " ".join(sys.argv[1:]),
-        "date": utc_stamp(), "machine": machine(), "commit": repo_commit(),
-    }
+        stages=dict(Counter(e["stage"] for e in episodes)),
+        success_rate=100.0 * float(np.mean([e["stage"] == "success" for e in episodes])), episodes=episodes,
+    )
     report_row(row, ("policy_path", "stages", "success_rate"), args.out)
 
 

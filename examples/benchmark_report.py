@@ -943,6 +943,16 @@ def _diagnostic_runs(rows: list[dict], success_rows: list[dict]) -> list[tuple[d
                                            m[1] is not None and is_peer(m[1]["policy"]), m[0]["policy_path"]))
 
 
+def _mean_offset(episodes: list[dict], key: str, reference: list[float] | None = None, sign: int = 1) -> str | None:
+    """The episodes' mean of their vector `key` (e.g. x, y in cm), minus `reference`, times `sign`, one signed cell
+    entry per component; None where no episode has a value."""
+    values = [e[key] for e in episodes if e.get(key) is not None]
+    if not values:
+        return None
+    ref = reference or [0.0] * len(values[0])
+    return ", ".join(f"{sign * (statistics.mean(v[i] for v in values) - ref[i]):+.1f}" for i in range(len(ref)))
+
+
 def _checkpoint_cells(r: dict, run: dict | None) -> list[str]:
     """A closed-loop diagnostic row's first cells: its checkpoint (named by its success row when one was found),
     that run's training seed, and the env seeds it ran."""
@@ -989,13 +999,9 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
         return f"{statistics.median(values):.1f}" if values else "-"
 
     def mean_xy(r: dict, key: str, reference: list[float] | None = None, sign: int = 1) -> str:
-        """The mean over r's episodes of their (x, y) `key`, minus `reference`, times `sign`; "-" where no episode
-        has a value (none lifted), "n/a" where the row predates the field."""
-        values = [e[key] for e in r["episodes"] if e.get(key) is not None]
-        if not values:
-            return "-" if key in r["episodes"][0] else "n/a"
-        ref_xy = reference or [0.0, 0.0]
-        return ", ".join(f"{sign * (statistics.mean(v[i] for v in values) - ref_xy[i]):+.1f}" for i in (0, 1))
+        """`_mean_offset` over r's episodes; "-" where none has a value (none lifted), "n/a" where the row predates
+        the field."""
+        return _mean_offset(r["episodes"], key, reference, sign) or ("-" if key in r["episodes"][0] else "n/a")
 
     for r, run in _diagnostic_runs(rows, success_rows):
         outcome = {won: [e for e in r["episodes"] if (e["stage"] == "success") == won] for won in (True, False)}
@@ -1042,12 +1048,9 @@ def reach_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     for r, run in _diagnostic_runs(rows, success_rows):
         failed = [e for e in r["episodes"] if not e["success"]]
         closest = ", ".join(f"{e['closest_cm']:.1f}" for e in sorted(failed, key=lambda e: e["closest_cm"]))
-        offset = (", ".join(f"{statistics.mean(e['offset_cm'][i] for e in failed):+.1f}" for i in range(3))
-                  if failed else "-")
         ref = run["per_task_success"].get("reach-v3") if _success_row_episodes(r, run) else None
         cells = [*_checkpoint_cells(r, run), f"{r['n_episodes'] - len(failed)} / {r['n_episodes']}", closest or "-",
-                 offset,
-                 f"{ref:.0f}" if ref is not None else "n/a"]
+                 _mean_offset(failed, "offset_cm") or "-", f"{ref:.0f}" if ref is not None else "n/a"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")
     return "\n".join(out)

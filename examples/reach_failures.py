@@ -19,12 +19,10 @@ records how far the hand body sits above the tool centre (`hand_above_tcp_cm`, a
 from __future__ import annotations
 
 import argparse
-import sys
 
 import numpy as np
 
-from assembly_failures import add_rollout_arguments, policy_settings, report_row, traced_rollout
-from provenance import checkpoint_written, machine, repo_commit, utc_stamp
+from assembly_failures import add_rollout_arguments, policy_settings, report_row, rollout_row, traced_rollout
 
 
 def hand_above_tcp_cm(env) -> float:
@@ -68,15 +66,8 @@ def main() -> None:
         goal = np.stack([s[1] for s in trace[i]])
         episodes.append({"seed": args.seed + i, "steps": last_step[i] + 1,
                          **episode_summary(tcp, goal, bool(success[i]))})
-    row = {
-        "policy_path": args.policy_path, "checkpoint_written": checkpoint_written(args.policy_path),
-        "task": "reach-v3", "n_episodes": args.n_episodes, "seed": args.seed,
-        "episode_length": args.episode_length, **({"policy_settings": settings} if settings else {}),
-        "hand_above_tcp_cm": trace[0][0][2],
-        "success_rate": 100.0 * float(np.mean([e["success"] for e in episodes])),
-        "episodes": episodes, "command": "python examples/reach_failures.py " + " ".join(sys.argv[1:]),
-        "date": utc_stamp(), "machine": machine(), "commit": repo_commit(),
-    }
+    row = rollout_row(args, "reach_failures.py", "reach-v3", settings, hand_above_tcp_cm=trace[0][0][2],
+                      success_rate=100.0 * float(np.mean([e["success"] for e in episodes])), episodes=episodes)
     report_row(row, ("policy_path", "success_rate"), args.out)
 
 

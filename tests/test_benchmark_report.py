@@ -493,11 +493,16 @@ def test_horizon_table_shows_the_training_an_inference_only_headline_shares_and_
     assert "Not measured yet" in horizon_table(v_rows, v_recorded)
 
 
+def _diagnosed_run(tasks: str, steps: int, seed: int, task: str, date: str) -> tuple[list[dict], str]:
+    """A success row of ours whose lerobot-eval ran 2 episodes per task from env seed 1000 (`task` at 50 %), in a
+    list as the diagnostic tables take it, and the path of its checkpoint."""
+    success = [{**_row(OURS, seed, 0, 0), "tasks": tasks, "steps": steps, "date": date,
+                "per_task_success": {task: 50.0}, "eval_cmd": "lerobot-eval --seed=1000", "eval_episodes_per_task": 2}]
+    return success, f"outputs/bench/tier_s/{tasks}/{OURS}/{steps}steps/seed{seed}/train/checkpoints/last/pretrained_model"
+
+
 def test_assembly_failure_table_counts_the_stages_and_checks_the_rollout_against_lerobot_eval():
-    success = [{**_row(OURS, 1, 0, 0), "tasks": "hard", "steps": 4000, "date": "2026-12-21 20:00 UTC",
-                "per_task_success": {"assembly-v3": 50.0}, "eval_cmd": "lerobot-eval --seed=1000",
-                "eval_episodes_per_task": 2}]
-    path = f"outputs/bench/tier_s/hard/{OURS}/4000steps/seed1/train/checkpoints/last/pretrained_model"
+    success, path = _diagnosed_run("hard", 4000, 1, "assembly-v3", "2026-12-21 20:00 UTC")
 
     def episode(stage, radius, dx):
         return {"stage": stage, "min_radius_cm": radius, "offset_xy_cm": [dx, -1.0], "demo_peg_distance_cm": 1.0}
@@ -530,10 +535,7 @@ def test_assembly_failure_table_counts_the_stages_and_checks_the_rollout_against
 
 
 def test_reach_failure_table_lists_the_failures_closest_approach_and_checks_the_rollout_against_lerobot_eval():
-    success = [{**_row(OURS, 4, 0, 0), "tasks": "mt10", "steps": 2000, "date": "2026-12-24 10:00 UTC",
-                "per_task_success": {"reach-v3": 50.0}, "eval_cmd": "lerobot-eval --seed=1000",
-                "eval_episodes_per_task": 2}]
-    path = f"outputs/bench/tier_s/mt10/{OURS}/2000steps/seed4/train/checkpoints/last/pretrained_model"
+    success, path = _diagnosed_run("mt10", 2000, 4, "reach-v3", "2026-12-24 10:00 UTC")
 
     def episode(success, closest, dz):
         return {"success": success, "closest_cm": closest, "offset_cm": [1.0, -2.0, dz]}
