@@ -108,13 +108,6 @@ PEER_NOTES = {
                                                  "`--policy.codebook_size=64` (the CPU set's 256 quartered): with one "
                                                  "code per chunk, fewer chunk shapes for the denoiser to tell apart, "
                                                  "and more left to the decoder's reading of the cameras",
-    "discrete:x0_s1twothirds_flat_sep_nl1_shift3": "as `discrete:x0_s1twothirds_flat_sep_nl1` + "
-                                                   "`--policy.image_random_shift=3`: while training, each 48x48 "
-                                                   "camera image is shifted by up to 3 pixels per axis (edge-padded, "
-                                                   "DrQ's augmentation; not in the paper; Diffusion Policy and "
-                                                   "Multi-Task DiT augment by their random 7/8 crop, ACT not at "
-                                                   "all), so 20 demonstrations per task do not tie actions to exact "
-                                                   "pixels",
     "discrete:x0_s1twothirds_flat_sep_nl1_cb32": "as `discrete:x0_s1twothirds_flat_sep_nl1_cb64` with "
                                                  "`--policy.codebook_size=32`: does halving the codes again go on "
                                                  "helping?",
@@ -203,7 +196,6 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep_nl2": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_nl1_cb64": "discrete:x0_s1twothirds_flat_sep_nl1",
                  "discrete:x0_s1twothirds_flat_sep_nl1_cb32": "discrete:x0_s1twothirds_flat_sep_nl1_cb64",
-                 "discrete:x0_s1twothirds_flat_sep_nl1_shift3": "discrete:x0_s1twothirds_flat_sep_nl1",
                  "discrete:x0_s1all_flat_joint500": "discrete:x0_s1twothirds_flat",
                  "discrete:x0_s1all_flat_sep_nl1_joint1000": "discrete:x0_s1twothirds_flat_sep_nl1"}
 TARGET_MARGIN = 10  # the target: ours at least this many points above the best peer on every tier

@@ -59,11 +59,6 @@ class DiscreteConfig(PreTrainedConfig):
         resize_images_to: `[H, W]` every camera is resized to before the backbone, or None to keep the dataset's
             size (then all cameras must have the same shape). Also makes a policy trained at one resolution run on
             an env rendering another.
-        image_random_shift: Random-shift augmentation while training (DrQ, Kostrikov et al. 2020): each camera
-            image (after `resize_images_to`) is padded by this many pixels, repeating its edge, and cropped back to
-            its size at a random offset, drawn per image. Inference sees the images unshifted. With few
-            demonstrations per task it keeps the backbone from tying actions to exact pixel positions. 0: off (the
-            paper does not augment).
         use_language: Condition on the instruction (`task`). Needs `text_encoder_name`.
         text_encoder_name: Hugging Face model id or local directory of the pretrained text encoder and its
             tokenizer. Paper: DistilBERT.
@@ -184,7 +179,6 @@ class DiscreteConfig(PreTrainedConfig):
     use_film: bool = True
     share_camera_backbone: bool = True
     resize_images_to: list[int] | None = None
-    image_random_shift: int = 0
     use_language: bool = True
     text_encoder_name: str = "distilbert-base-uncased"
     tokenizer_max_length: int = 48
@@ -327,8 +321,6 @@ class DiscreteConfig(PreTrainedConfig):
             len(self.resize_images_to) != 2 or min(self.resize_images_to) < 32
         ):
             raise ValueError(f"resize_images_to={self.resize_images_to} must be [H, W] with H, W >= 32.")
-        if self.image_random_shift < 0:
-            raise ValueError(f"image_random_shift={self.image_random_shift} must be >= 0 pixels (0 disables it).")
         if self.use_language:
             self._check_text_encoder_source()
 

@@ -32,19 +32,6 @@ def resize_images(images: Tensor, size: tuple[int, int]) -> Tensor:
     return F.interpolate(images, size=tuple(size), mode="bilinear", antialias=True)
 
 
-def random_shift(images: Tensor, pad: int) -> Tensor:
-    """(N, 3, H, W) -> (N, 3, H, W): each image padded by `pad` pixels (edge replicated) and cropped back at its own
-    random integer offset in [0, 2 * pad] per axis (DrQ's random shift); exact pixel copies, no interpolation."""
-    n, _, h, w = images.shape
-    padded = F.pad(images, (pad, pad, pad, pad), mode="replicate")
-    dy, dx = (torch.randint(0, 2 * pad + 1, (n, 1), device=images.device) for _ in range(2))
-    rows = (dy + torch.arange(h, device=images.device))[:, None, :, None]  # (N, 1, H, 1)
-    cols = (dx + torch.arange(w, device=images.device))[:, None, None, :]  # (N, 1, 1, W)
-    batch = torch.arange(n, device=images.device)[:, None, None, None]
-    channels = torch.arange(images.shape[1], device=images.device)[None, :, None, None]
-    return padded[batch, channels, rows, cols]
-
-
 def _require(batch: dict[str, Tensor], key: str) -> Tensor:
     if key not in batch:
         given = sorted(k for k in batch if k.startswith("observation."))
@@ -272,8 +259,7 @@ class ObservationEncoder(nn.Module):
         return nn.Sequential(nn.Linear(in_dim, out_dim), nn.GELU(), nn.Linear(out_dim, out_dim))
 
     def _prepare_images(self, batch: dict[str, Tensor]) -> Tensor:
-        """Stacks the cameras into (n_cams, B, 3, H, W), resized to `resize_images_to` when set, randomly shifted
-        while training when `image_random_shift` is set."""
+        """Stacks the cameras into (n_cams, B, 3, H, W), resized to `resize_images_to` when set."""
         images = []
         for key in self.camera_keys:
             img = _require(batch, key)
@@ -286,8 +272,6 @@ class ObservationEncoder(nn.Module):
                     f"{tuple(self.config.image_features[key].shape)}. Render at the training size, or train with "
                     "--policy.resize_images_to='[H, W]' so every input is resized."
                 )
-            if self.training and self.config.image_random_shift > 0:
-                img = random_shift(img, self.config.image_random_shift)
             images.append(img)
         return torch.stack(images)
 

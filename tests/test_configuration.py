@@ -15,7 +15,6 @@ def test_registered_and_paper_defaults():
     assert (cfg.codebook_size, cfg.latent_dim, cfg.n_latent, cfg.chunk_size) == (1024, 128, 8, 32)
     assert (cfg.n_encoder_layers, cfg.n_decoder_layers, cfg.hidden_dim, cfg.vq_beta) == (4, 7, 512, 1.0)
     assert cfg.use_film and cfg.use_language and cfg.num_inference_steps == 10
-    assert cfg.image_random_shift == 0  # the paper does not augment
 
 
 @pytest.mark.parametrize(
@@ -33,7 +32,6 @@ def test_registered_and_paper_defaults():
         ({"denoiser_image_condition": "max"}, "denoiser_image_condition"),
         ({"optimizer_lr_denoiser_encoder": 1e-3}, "separate_denoiser_encoder=True"),
         ({"scheduler_stage1_decay": "linear"}, "scheduler_stage1_decay='linear'"),
-        ({"image_random_shift": -1}, "image_random_shift=-1"),
     ],
 )
 def test_settings_that_cannot_work_are_refused(kwargs, match):

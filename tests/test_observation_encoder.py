@@ -5,7 +5,7 @@ import pytest
 import torch
 from torchvision.ops.misc import FrozenBatchNorm2d
 
-from lerobot_discrete_policy.observation_encoder import FiLM, FiLMVisionBackbone, ObservationEncoder, random_shift
+from lerobot_discrete_policy.observation_encoder import FiLM, FiLMVisionBackbone, ObservationEncoder
 
 from conftest import make_tiny_config
 
@@ -155,32 +155,3 @@ def test_image_size_other_than_training_is_refused_or_resized(text_encoder_path)
     resized = make_tiny_config(text_encoder_path, ["observation.image"], resize_images_to=[32, 32])
     out = ObservationEncoder(resized, text_embed_dim=10)(batch, torch.randn(1, 10))
     assert out.tokens.shape[1] == 2 + 1  # as many image tokens as at the 32x32 training size
-
-
-def test_random_shift_copies_each_image_from_its_own_window_of_the_edge_padded_image():
-    torch.manual_seed(0)
-    images = torch.rand(64, 3, 8, 10)
-    pad = 2
-    shifted = random_shift(images, pad)
-    padded = torch.nn.functional.pad(images, (pad,) * 4, mode="replicate")
-    offsets = set()
-    for img, src in zip(shifted, padded, strict=True):
-        windows = [(dy, dx) for dy in range(2 * pad + 1) for dx in range(2 * pad + 1)
-                   if torch.equal(img, src[:, dy : dy + 8, dx : dx + 10])]
-        assert windows, "a shifted image is not a crop of its padded original"
-        offsets.add(windows[0])
-    assert len(offsets) > 10  # offsets drawn per image, over the whole (2 * pad + 1)^2 range
-
-
-def test_random_shift_applies_only_while_training(text_encoder_path):
-    cfg = make_tiny_config(text_encoder_path, ["observation.image"], resize_images_to=None, image_random_shift=4)
-    enc = ObservationEncoder(cfg, text_embed_dim=10)
-    batch = {"observation.image": torch.rand(2, 3, 32, 32), "observation.state": torch.randn(2, 4)}
-    enc.eval()
-    assert torch.equal(enc._prepare_images(batch)[0], batch["observation.image"])
-    enc.train()
-    torch.manual_seed(0)
-    assert not torch.equal(enc._prepare_images(batch)[0], batch["observation.image"])
-    off = make_tiny_config(text_encoder_path, ["observation.image"], resize_images_to=None)
-    assert torch.equal(ObservationEncoder(off, text_embed_dim=10).train()._prepare_images(batch)[0],
-                       batch["observation.image"])
