@@ -600,6 +600,15 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
             label = f"{horizon} + ACT's temporal ensembling (coeff {ensembled})" if ensembled else str(horizon)
             out.append(f"| {label} | " + " | ".join(
                 f"{means[p]:.1f} ({_seeds_phrase(len(cells[p]))})" if p in means else "" for p in policies) + f" | {diff} |")
+        peer_runs = defaultdict(list)  # every peer's success rows on the set, at the trained horizon
+        for r in success_rows:
+            if run_of(r) == (tier, tasks, steps, noise) and is_peer(r["policy"]):
+                peer_runs[r["policy"]].append(r["mean_success"])
+        best = max(peer_runs, key=lambda p: statistics.mean(peer_runs[p]), default=None)
+        if best is not None and best not in peer_names:
+            out += ["", f"The best peer of this set's success table, `{best}` ({statistics.mean(peer_runs[best]):.1f}, "
+                    f"{_seeds_phrase(len(peer_runs[best]))}), ran at no other horizon: the last column is against "
+                    "the peers shown only."]
         out.append("")
     return "\n".join(out) + "\n" if out else "Not measured yet.\n"
 

@@ -459,6 +459,11 @@ def test_horizon_table_holds_ours_against_the_peers_at_each_number_of_actions_ru
     # another setting, which does not enter the table)
     assert "| 8 | 85.0 (2 seeds) | 70.0 (2 seeds) | +15.0 |" in md
     assert "Not measured yet" in horizon_table([], recorded)
+    assert "ran at no other horizon" not in md
+    # a better peer with no horizon rows: the last column is said to be against the peers shown only
+    better = [{**_row("act:lr3e4", seed, 95, 95), "train_cmd": "lerobot-train --policy.n_action_steps=8"} for seed in (1, 2)]
+    assert ("The best peer of this set's success table, `act:lr3e4` (95.0, 2 seeds), ran at no other horizon: the last "
+            "column is against the peers shown only.") in horizon_table(rows, recorded + better)
 
     # DART checkpoints of the same seeds: their own table, against their own success rows, never mixed in
     dart = {"expert_noise": 0.2}
