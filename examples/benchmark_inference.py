@@ -26,7 +26,7 @@ from pathlib import Path
 
 from benchmark_success import per_task_success, row_run_folder, run_env, run_logged
 from provenance import REPO, machine, repo_commit, utc_stamp
-from run_layout import demos_label, row_expert_noise
+from run_layout import Demos, demos_fields, demos_label, row_demos
 
 
 def setting_eval_cmd(eval_cmd: str, name: str, flags: list[str]) -> tuple[list[str], Path]:
@@ -50,23 +50,27 @@ def main() -> None:
     parser.add_argument("--expert_noise", type=float, default=0.0,
                         help="the rows' demonstrations: 0 = plain, else the DART rows of benchmark_success "
                              "--expert_noise")
+    parser.add_argument("--post_success_steps", type=int, default=0,
+                        help="the rows' demonstrations: 0 = stopped at the first success, else the rows of "
+                             "benchmark_success --post_success_steps")
     parser.add_argument("--setting", action="append", required=True,
                         help="NAME=FLAGS: lerobot-eval flags of one inference setting, e.g. "
                              "'ddim5=--policy.num_inference_steps=5'")
     parser.add_argument("--threads", type=int, default=1, help="torch threads per evaluation")
     parser.add_argument("--out", type=Path, required=True, help="JSON lines, one per (row, setting), appended")
     args = parser.parse_args()
+    demos = Demos(args.expert_noise, args.post_success_steps)
 
     rows = [r for r in map(json.loads, args.results.read_text().splitlines())
             if r["policy"] == args.policy and r["tasks"] == args.tasks and r["steps"] == args.steps
-            and row_expert_noise(r) == args.expert_noise
+            and row_demos(r) == demos
             and (args.seeds is None or r["seed"] in {int(s) for s in args.seeds.split(",")})]
     if not rows:
         raise SystemExit(f"No row of {args.results} has policy {args.policy}, tasks {args.tasks}, {args.steps} steps, "
-                         f"{demos_label(args.expert_noise)}" + (f", seeds {args.seeds}" if args.seeds else "") + ".")
+                         f"{demos_label(demos)}" + (f", seeds {args.seeds}" if args.seeds else "") + ".")
     done = set()
     if args.out.exists():
-        done = {(r["policy"], r["tasks"], r["steps"], r["seed"], r["setting"], row_expert_noise(r)) for r in
+        done = {(r["policy"], r["tasks"], r["steps"], r["seed"], r["setting"], row_demos(r)) for r in
                 map(json.loads, args.out.read_text().splitlines())}
     env = run_env(args.threads)
     commit = repo_commit()
@@ -77,7 +81,7 @@ def main() -> None:
             continue
         for setting in args.setting:
             name, _, flags = setting.partition("=")
-            if (row["policy"], row["tasks"], row["steps"], row["seed"], name, args.expert_noise) in done:
+            if (row["policy"], row["tasks"], row["steps"], row["seed"], name, demos) in done:
                 continue
             cmd, eval_dir = setting_eval_cmd(row["eval_cmd"], name, shlex.split(flags))
             if eval_dir.exists():  # an interrupted evaluation: lerobot-eval would refuse the folder
@@ -86,7 +90,7 @@ def main() -> None:
             per_task = per_task_success(json.loads((eval_dir / "eval_info.json").read_text()), row["tasks"])
             line = {
                 "tier": row["tier"], "tasks": row["tasks"], "steps": row["steps"], "policy": row["policy"],
-                "seed": row["seed"], **({"expert_noise": args.expert_noise} if args.expert_noise else {}),
+                "seed": row["seed"], **demos_fields(demos),
                 "setting": name, "flags": flags, "per_task_success": per_task,
                 "mean_success": sum(per_task.values()) / len(per_task), "recorded_mean_success": row["mean_success"],
                 "eval_s": round(eval_s, 1), "threads": args.threads, "runs_seen": runs_seen,

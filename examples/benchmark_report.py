@@ -23,7 +23,7 @@ from datetime import datetime
 from pathlib import Path
 
 from provenance import REPO
-from run_layout import demos_label, legacy_run_folder, row_expert_noise, run_folder, tier_dir
+from run_layout import PLAIN, Demos, demos_label, legacy_run_folder, row_demos, run_folder, tier_dir
 
 RESULTS = REPO / "examples" / "results"
 FIGURES = REPO / "examples" / "figures"
@@ -509,9 +509,9 @@ def ab_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def demos_clause(expert_noise: float) -> str:
-    """What a table's title adds for runs on DART demonstrations; nothing for the protocol's plain ones."""
-    return f", {demos_label(expert_noise)}" if expert_noise else ""
+def demos_clause(demos: Demos) -> str:
+    """What a table's title adds for runs on other demonstrations; nothing for the protocol's plain ones."""
+    return f", {demos_label(demos)}" if demos != PLAIN else ""
 
 
 def inference_settings_table(rows: list[dict]) -> str:
@@ -523,18 +523,18 @@ def inference_settings_table(rows: list[dict]) -> str:
                 "inference_settings.jsonl`.\n")
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
-        groups.setdefault((r["tier"], r["tasks"], r["steps"], row_expert_noise(r), r["policy"], r["setting"],
+        groups.setdefault((r["tier"], r["tasks"], r["steps"], row_demos(r), r["policy"], r["setting"],
                            r["flags"]), []).append(r)
     out = ["| checkpoints | setting | lerobot-eval flags | seeds | success per seed (recorded) | mean | recorded mean "
            "| difference | 2 SE |", "|---|---|---|---|---|---|---|---|---|"]
-    for (tier, tasks, steps, noise, policy, setting, flags), group in groups.items():
+    for (tier, tasks, steps, run_demos, policy, setting, flags), group in groups.items():
         group = sorted(group, key=lambda r: r["seed"])
         diffs = [r["mean_success"] - r["recorded_mean_success"] for r in group]
         mean = statistics.mean(r["mean_success"] for r in group)
         recorded = statistics.mean(r["recorded_mean_success"] for r in group)
         se2 = f"{2 * statistics.stdev(diffs) / len(diffs) ** 0.5:.1f}" if len(diffs) > 1 else "n/a (1 seed)"
         per_seed = ", ".join(f"{r['mean_success']:.0f} ({r['recorded_mean_success']:.0f})" for r in group)
-        demos = demos_clause(noise)
+        demos = demos_clause(run_demos)
         out.append(f"| Tier {tier} `{tasks}`{demos}, `{policy}`, {steps} steps | {setting} | `{flags or '(none)'}` | "
                    f"{','.join(str(r['seed']) for r in group)} | {per_seed} | **{mean:.1f}** | {recorded:.1f} | "
                    f"{mean - recorded:+.1f} | {se2} |")
@@ -556,7 +556,7 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
     `HEADLINE[tier]`, or, for an inference-only headline variant (`INFERENCE_ONLY_OF`, like Tier S's `_trail2`), the
     policy it shares its training with where only that one was measured; the table names the policy it shows."""
     def run_of(r: dict) -> tuple:
-        return r["tier"], r["tasks"], r["steps"], row_expert_noise(r)
+        return r["tier"], r["tasks"], r["steps"], row_demos(r)
 
     def ours_candidates(tier: str) -> tuple[str, ...]:
         return tuple(p for p in (HEADLINE[tier], INFERENCE_ONLY_OF.get(HEADLINE[tier])) if p)
@@ -581,14 +581,14 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
                 settings[(_policy_flag(recorded[0]["train_cmd"], "n_action_steps"), None)][p] = [
                     r["mean_success"] for r in recorded]
     out = []
-    for (tier, tasks, steps, noise), settings in sorted(by_set.items()):
+    for (tier, tasks, steps, run_demos), settings in sorted(by_set.items()):
         measured = {p for v in settings.values() for p in v}
         ours = next((p for p in ours_candidates(tier) if p in measured), None)
         peer_names = sorted(p for p in measured if is_peer(p))
         if ours is None or not peer_names:
             continue
         policies = [ours, *peer_names]
-        demos = demos_clause(noise)
+        demos = demos_clause(run_demos)
         out += [f"Tier {tier} `{tasks}`, {steps} steps{demos}; mean over seeds, the trained value is the run's own "
                 "success row:", "", "| actions run per prediction | " + " | ".join(f"`{p}`" for p in policies)
                 + f" | `{policies[0]}` minus best peer |", "|---" * (len(policies) + 2) + "|"]
@@ -602,7 +602,7 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
                 f"{means[p]:.1f} ({_seeds_phrase(len(cells[p]))})" if p in means else "" for p in policies) + f" | {diff} |")
         peer_runs = defaultdict(list)  # every peer's success rows on the set, at the trained horizon
         for r in success_rows:
-            if run_of(r) == (tier, tasks, steps, noise) and is_peer(r["policy"]):
+            if run_of(r) == (tier, tasks, steps, run_demos) and is_peer(r["policy"]):
                 peer_runs[r["policy"]].append(r["mean_success"])
         best = max(peer_runs, key=lambda p: statistics.mean(peer_runs[p]), default=None)
         if best is not None and best not in peer_names:
@@ -777,7 +777,7 @@ def _row_of_checkpoint(rows: list[dict], checkpoint: str, measured: str, written
 
     scored = [r for r in rows if written is None or written <= r["date"]]
     own = [r for r in scored if holds(run_folder(tier_dir(r["tier"]), r["tasks"], r["policy"], r["steps"], r["seed"],
-                                                 row_expert_noise(r)))]
+                                                 row_demos(r)))]
     own = own or sorted((r for r in scored if r["date"] <= measured
                          and holds(legacy_run_folder(tier_dir(r["tier"]), r["tasks"], r["policy"], r["seed"]))),
                         key=lambda r: r["date"])[-1:]
@@ -809,15 +809,15 @@ def action_dims(row: dict) -> str:
 
 def _error_rows_by_run(rows: list[dict], success_rows: list[dict]) -> tuple[dict[tuple, list[tuple[dict, dict]]],
                                                                              list[dict]]:
-    """error_per_task rows paired with their run's success row, grouped by (tier, task set, policy, budget, expert
-    noise); and the rows of checkpoints no success row holds (e.g. a stage-1-only run, or a seed trained again
+    """error_per_task rows paired with their run's success row, grouped by (tier, task set, policy, budget,
+    demonstrations); and the rows of checkpoints no success row holds (e.g. a stage-1-only run, or a seed trained again
     after its recorded row)."""
     groups: dict[tuple, list[tuple[dict, dict]]] = defaultdict(list)
     unscored = []
     for r in rows:
         run = _row_of_checkpoint(success_rows, r["checkpoint"], r["date"], r.get("checkpoint_written"))
         if run is not None:
-            groups[(run["tier"], run["tasks"], run["policy"], run["steps"], row_expert_noise(run))].append((r, run))
+            groups[(run["tier"], run["tasks"], run["policy"], run["steps"], row_demos(run))].append((r, run))
         else:
             unscored.append(r)
     return groups, unscored
@@ -825,9 +825,9 @@ def _error_rows_by_run(rows: list[dict], success_rows: list[dict]) -> tuple[dict
 
 def _error_group_heading(key: tuple, pairs: list[tuple[dict, dict]]) -> str:
     """The line above one run group's table: its tier, set, budget, demonstrations, policy and seeds."""
-    tier, tasks, policy, steps, noise = key
+    tier, tasks, policy, steps, demos = key
     seeds = ",".join(str(run["seed"]) for _, run in sorted(pairs, key=lambda p: p[1]["seed"]))
-    return f"Tier {tier} `{tasks}`, {steps} steps{demos_clause(noise)}, `{policy}`, seeds {seeds}:"
+    return f"Tier {tier} `{tasks}`, {steps} steps{demos_clause(demos)}, `{policy}`, seeds {seeds}:"
 
 
 def error_table(rows: list[dict], success_rows: list[dict]) -> str:
@@ -966,7 +966,7 @@ def _checkpoint_cells(r: dict, run: dict | None) -> list[str]:
     """A closed-loop diagnostic row's first cells: its checkpoint (named by its success row when one was found),
     that run's training seed, and the env seeds it ran."""
     name = (f"Tier {run['tier']} `{run['tasks']}` {run['steps']} steps `{run['policy']}`"
-            + demos_clause(row_expert_noise(run)) if run else f"`{r['policy_path']}`")
+            + demos_clause(row_demos(run)) if run else f"`{r['policy_path']}`")
     if r.get("policy_settings"):
         name += ", run with `" + " ".join(f"--policy.{k}={v}" for k, v in r["policy_settings"].items()) + "`"
     return [name, str(run["seed"]) if run else "", f"{r['seed']}-{r['seed'] + r['n_episodes'] - 1}"]
@@ -1065,48 +1065,47 @@ def reach_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def expert_noise_table(noisy_rows: list[dict], plain_rows: list[dict]) -> str:
-    """Per (tier, set, budget, expert noise), each policy trained on DART demonstrations
-    (`benchmark_success.py --expert_noise`) against the same policy, seeds and budget on the plain demonstrations,
-    and ours minus the best peer on each."""
-    if not noisy_rows:
-        return ("Not measured yet: `python examples/benchmark_success.py ... --expert_noise 0.2` (the success "
-                "harness on DART demonstrations).\n")
+def demos_table(other_rows: list[dict], plain_rows: list[dict], flags: str, label: str) -> str:
+    """Per (tier, set, budget, demonstrations), each policy trained on other demonstrations than the protocol's
+    (`benchmark_success.py FLAGS`), named `label` in the table, against the same policy, seeds and budget on the
+    plain demonstrations, and ours minus the best peer on each."""
+    if not other_rows:
+        return f"Not measured yet: `python examples/benchmark_success.py ... {flags}`.\n"
     groups: dict[tuple, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
-    for r in noisy_rows:
-        groups[(r["tier"], r["tasks"], r["steps"], row_expert_noise(r))][r["policy"]].append(r)
+    for r in other_rows:
+        groups[(r["tier"], r["tasks"], r["steps"], row_demos(r))][r["policy"]].append(r)
     out = []
-    for (tier, tasks, steps, noise), policies in sorted(groups.items()):
+    for (tier, tasks, steps, demos), policies in sorted(groups.items()):
         task_names = list(next(iter(policies.values()))[0]["per_task_success"])
-        out.append(f"Tier {tier} `{tasks}`, {steps} steps, expert noise {noise:g}; plain: the same policy, seeds and "
+        out.append(f"Tier {tier} `{tasks}`, {steps} steps{demos_clause(demos)}; plain: the same policy, seeds and "
                    "budget on the plain demonstrations (the success table's rows). Success in %.\n")
         header = ["policy", "demos", *map(_short, task_names), "mean", "sd over seeds", "seeds", "train s",
                   "runs x threads"]
         out += ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
-        means: dict[str, dict[str, float]] = {"DART": {}, "plain": {}}
+        means: dict[str, dict[str, float]] = {label: {}, "plain": {}}
         for policy, runs in sorted(policies.items(), key=lambda kv: (is_peer(kv[0]), kv[0])):
             seeds = sorted(r["seed"] for r in runs)
             plain = [r for r in plain_rows if r["seed"] in seeds
                      and (r["tier"], r["tasks"], r["steps"], r["policy"]) == (tier, tasks, steps, policy)]
-            for label, rs in (("DART", runs), ("plain", plain)):
+            for demos_name, rs in ((label, runs), ("plain", plain)):
                 if sorted(r["seed"] for r in rs) != seeds:
-                    out.append(f"| `{policy}` | {label} | " + " | ".join(["n/a"] * (len(task_names) + 5)) + " |")
+                    out.append(f"| `{policy}` | {demos_name} | " + " | ".join(["n/a"] * (len(task_names) + 5)) + " |")
                     continue
-                means[label][policy] = statistics.mean(r["mean_success"] for r in rs)
+                means[demos_name][policy] = statistics.mean(r["mean_success"] for r in rs)
                 sd = f"{statistics.stdev(r['mean_success'] for r in rs):.1f}" if len(rs) > 1 else "n/a (1 seed)"
                 per_task = (statistics.mean(r["per_task_success"][t] for r in rs) for t in task_names)
-                out.append(f"| `{policy}` | {label} | " + " | ".join(f"{v:.0f}" for v in per_task)
-                           + f" | **{means[label][policy]:.1f}** | {sd} | {','.join(map(str, seeds))} | "
+                out.append(f"| `{policy}` | {demos_name} | " + " | ".join(f"{v:.0f}" for v in per_task)
+                           + f" | **{means[demos_name][policy]:.1f}** | {sd} | {','.join(map(str, seeds))} | "
                            f"{train_s_cell(rs)} | {runs_at_once(rs)} |")
         out.append("")
-        for label, m in means.items():
+        for demos_name, m in means.items():
             ours = [p for p in m if not is_peer(p)]
             peers = [p for p in m if is_peer(p)]
             for o in ours:
                 if peers:
                     best = max(peers, key=m.get)
                     n = len(policies[o])
-                    out.append(f"- {label} demos: `{o}` minus `{best}` **{m[o] - m[best]:+.1f}** points"
+                    out.append(f"- {demos_name} demos: `{o}` minus `{best}` **{m[o] - m[best]:+.1f}** points"
                                + (f" (on {_seeds_phrase(n)}, fewer than the protocol's {PROTOCOL_SEEDS})."
                                   if n < PROTOCOL_SEEDS else "."))
         out.append("\nCommands: " + "; ".join(sorted({f"`{r['train_cmd']}`" for rs in policies.values()
@@ -1615,14 +1614,16 @@ def main() -> None:
         if src is not None and src.exists() and src.resolve() != dst.resolve():
             shutil.copy(src, dst)
     every_row = [r for p in sorted(RESULTS.glob("success_*.jsonl")) for r in _load(p)]
-    # Runs on DART demonstrations have their own table; every other table is about the plain demonstrations.
-    dart_rows = [r for r in every_row if row_expert_noise(r)]
-    all_rows = [r for r in every_row if not row_expert_noise(r)]
+    # Runs on other demonstrations (DART; going on past success) have their own tables; every other table is about
+    # the protocol's plain demonstrations.
+    dart_rows = [r for r in every_row if row_demos(r).expert_noise]
+    past_success_rows = [r for r in every_row if row_demos(r).post_success_steps and not row_demos(r).expert_noise]
+    all_rows = [r for r in every_row if row_demos(r) == PLAIN]
     rows = [r for r in all_rows if not r["policy"].startswith(ABLATION_PREFIX)]
     # Each inference setting is held against the success rows of its checkpoints' own demonstrations.
     every_inference_row = _load(RESULTS / "inference_settings.jsonl")
-    inference_rows = [r for r in every_inference_row if not row_expert_noise(r)]
-    dart_inference_rows = [r for r in every_inference_row if row_expert_noise(r)]
+    inference_rows = [r for r in every_inference_row if row_demos(r) == PLAIN]
+    dart_inference_rows = [r for r in every_inference_row if row_demos(r).expert_noise]
     speed = _load(RESULTS / "speed.jsonl")
     speed_before = _load(RESULTS / "speed_before.jsonl")
     before_after_md = before_after_table(speed_before, speed)
@@ -1784,7 +1785,7 @@ a way of collecting data, not a policy setting: the headline and the success tab
 demonstrations of the protocol. Where the DART checkpoints' actions go wrong on their own training frames: the
 tables marked DART in "Where our actions go wrong, per task" above.
 
-{expert_noise_table(dart_rows, all_rows)}
+{demos_table(dart_rows, all_rows, "--expert_noise 0.2", "DART")}
 #### Success against the execution horizon on DART demonstrations
 
 The same checkpoints evaluated at other `n_action_steps` (`examples/benchmark_inference.py --expert_noise`; the
@@ -1794,6 +1795,16 @@ per-seed rows are in the inference settings table), beside the plain demonstrati
 ### How reach-v3 fails in closed loop
 
 {reach_failure_table(_load(RESULTS / "reach_failures.jsonl"), every_row)}
+### Training on demonstrations that go on past success
+
+The demonstrations stop at the first step MetaWorld counts as a success, a threshold (reach-v3: within 5 cm of
+the goal), so none shows the hand inside it or coming to rest, and the chunks predicted from their last frames are
+mostly padding. `python -m lerobot_discrete_policy.metaworld_demos --post_success_steps K` records the expert
+acting on for K more steps; the frames before the first success are those of the plain demonstrations (the same
+seeded episodes). Every policy trains on the same such dataset. A way of collecting data, not a policy setting: the
+headline and the success tables keep the protocol's demonstrations.
+
+{demos_table(past_success_rows, all_rows, "--post_success_steps 16", "past success")}
 ### What Tier V's cameras show of the goal
 
 {goal_marker_table(_load(RESULTS / "goal_pixels.jsonl"), all_rows)}

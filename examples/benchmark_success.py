@@ -65,7 +65,7 @@ from pathlib import Path
 
 from offline_models import make_random_clip
 from provenance import REPO, machine, repo_commit, utc_stamp
-from run_layout import demos_suffix, legacy_run_folder, row_expert_noise, run_folder
+from run_layout import PLAIN, Demos, demos_fields, demos_flags, demos_suffix, legacy_run_folder, row_demos, run_folder
 
 from lerobot_discrete_policy.metaworld_demos import resolve_groups, resolve_tasks
 
@@ -131,20 +131,18 @@ def full_state(policy: str, tier: str) -> bool:
     return policy == "multi_task_dit" and tier == "S"
 
 
-def dataset_root(out: Path, tasks: str, policy: str, tier: str, expert_noise: float = 0.0) -> Path:
+def dataset_root(out: Path, tasks: str, policy: str, tier: str, demos: Demos = PLAIN) -> Path:
     return out / "data" / (tasks.replace(",", "+") + ("_fullstate" if full_state(policy, tier) else "")
-                           + demos_suffix(expert_noise))
+                           + demos_suffix(demos))
 
 
 def ensure_dataset(root: Path, tasks: str, episodes: int, full: bool, tier: str = "S", image_size: int = 64,
-                   expert_noise: float = 0.0) -> None:
+                   demos: Demos = PLAIN) -> None:
     layout = (["--layout", "state"] if tier == "S" else
               ["--layout", "cameras", "--cameras", ",".join(TIER_V_CAMERAS), "--image_size", str(image_size),
                "--no_environment_state"])
     cmd = [sys.executable, "-m", "lerobot_discrete_policy.metaworld_demos", "--tasks", tasks, "--episodes",
-           str(episodes), "--root", str(root), *layout] + (["--full_state"] if full else [])
-    if expert_noise:
-        cmd += ["--expert_noise", str(expert_noise)]
+           str(episodes), "--root", str(root), *layout] + (["--full_state"] if full else []) + demos_flags(demos)
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
 
 
@@ -219,7 +217,7 @@ def row_run_folder(out: Path, row: dict) -> Path | None:
     """The run folder of a results.jsonl row: `run_folder`, or the folder of the layout before the budget was part
     of it (`<tasks>/<name>/seed<N>`) when its train_done.json records the row's own training command (a later run
     of the same set, name and seed at another budget reused that folder). None when neither holds this run."""
-    folder = run_folder(out, row["tasks"], row["policy"], row["steps"], row["seed"], row_expert_noise(row))
+    folder = run_folder(out, row["tasks"], row["policy"], row["steps"], row["seed"], row_demos(row))
     if folder.is_dir():
         return folder
     legacy = legacy_run_folder(out, row["tasks"], row["policy"], row["seed"])
@@ -231,14 +229,14 @@ def row_run_folder(out: Path, row: dict) -> Path | None:
 
 def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_dir: Path, extra: list[str],
             name: str) -> dict:
-    run_dir = run_folder(args.out, tasks, name, args.steps, seed, args.expert_noise)
+    run_dir = run_folder(args.out, tasks, name, args.steps, seed, args.demos)
     train_dir, eval_dir = run_dir / "train", run_dir / "eval"
     env = run_env(args.threads)
     full = full_state(policy, args.tier)
     train_cmd = [
         "lerobot-train", *policy_flags(policy, args.steps, clip_dir, args.tier, args.image_size), *extra,
         "--dataset.repo_id=local/metaworld",
-        f"--dataset.root={dataset_root(args.out, tasks, policy, args.tier, args.expert_noise)}",
+        f"--dataset.root={dataset_root(args.out, tasks, policy, args.tier, args.demos)}",
         f"--steps={args.steps}", f"--batch_size={args.batch_size}", f"--save_freq={args.steps}",
         f"--log_freq={max(args.steps // 20, 10)}", "--num_workers=0", f"--seed={seed}", "--wandb.enable=false",
         f"--output_dir={train_dir}",
@@ -279,7 +277,7 @@ def one_run(args: argparse.Namespace, tasks: str, policy: str, seed: int, clip_d
         "tier": args.tier, "tasks": tasks, "n_tasks": len(resolve_tasks(tasks)), "policy": name, "seed": seed,
         "steps": args.steps, "batch_size": args.batch_size, "eval_episodes_per_task": args.eval_episodes,
         **({"cameras": list(TIER_V_CAMERAS), "image_size": args.image_size} if args.tier == "V" else {}),
-        **({"expert_noise": args.expert_noise} if args.expert_noise else {}),
+        **demos_fields(args.demos),
         "per_task_success": per_task, "mean_success": sum(per_task.values()) / len(per_task),
         **(codebook_stats(run_dir) if policy == "discrete" else {}),
         "train_s": trained["train_s"], "eval_s": round(eval_s, 1), "threads": args.threads, "jobs": args.jobs,
@@ -329,6 +327,10 @@ def main() -> None:
                         help="train on DART demonstrations (metaworld_demos --expert_noise): the expert executed "
                              "with this std of noise on its hand displacement, clean actions recorded; its own "
                              "datasets, run folders and rows (`expert_noise`)")
+    parser.add_argument("--post_success_steps", type=int, default=0,
+                        help="train on demonstrations that go on this many steps after the first success "
+                             "(metaworld_demos --post_success_steps); its own datasets, run folders and rows "
+                             "(`post_success_steps`)")
     parser.add_argument("--variant", action="append", default=[],
                         help="NAME=FLAGS: an extra discrete run with these lerobot-train flags (ablations), "
                              "e.g. 'chunk32=--policy.chunk_size=32 --policy.n_action_steps=16'; "
@@ -340,6 +342,7 @@ def main() -> None:
                         help="recompute per-task success and codebook stats of the rows in results.jsonl from their "
                              "run folders (eval_info.json, codebook_health.json), then exit")
     args = parser.parse_args()
+    args.demos = Demos(args.expert_noise, args.post_success_steps)
     if args.tier == "S":
         args.image_size = 64  # no images; keeps the CPU flag set's resize what every Tier S command recorded
     if args.rescore:
@@ -350,7 +353,7 @@ def main() -> None:
     results = args.out / "results.jsonl"
     done = set()
     if results.exists():
-        done = {(r["tasks"], r["policy"], r["seed"], r["steps"], row_expert_noise(r))
+        done = {(r["tasks"], r["policy"], r["seed"], r["steps"], row_demos(r))
                 for r in map(json.loads, results.open())}
     runs = []
     for tasks in args.tasks:
@@ -365,11 +368,11 @@ def main() -> None:
             policy = policy or "discrete"
             runs.append((tasks, policy, f"{policy}:{name}", shlex.split(flags)))
     for tasks, policy, _, _ in runs:
-        root = dataset_root(args.out, tasks, policy, args.tier, args.expert_noise)
+        root = dataset_root(args.out, tasks, policy, args.tier, args.demos)
         ensure_dataset(root, tasks, args.episodes, full_state(policy, args.tier), args.tier, args.image_size,
-                       args.expert_noise)
+                       args.demos)
     todo = [(r, s) for r in runs for s in map(int, args.seeds.split(","))
-            if (r[0], r[2], s, args.steps, args.expert_noise) not in done]
+            if (r[0], r[2], s, args.steps, args.demos) not in done]
     print(f"{len(todo)} runs to do ({len(runs) * len(args.seeds.split(',')) - len(todo)} already in {results})")
 
     lock = threading.Lock()

@@ -4,6 +4,7 @@ reads it back); standard library only, so the report does not import the simulat
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 
 def tier_dir(tier: str) -> Path:
@@ -11,26 +12,53 @@ def tier_dir(tier: str) -> Path:
     return Path("outputs/bench") / f"tier_{tier.lower()}"
 
 
-def demos_suffix(expert_noise: float) -> str:
-    """What sets DART demonstrations (`metaworld_demos --expert_noise`) apart in dataset and run folder names."""
-    return f"_expertnoise{expert_noise:g}" if expert_noise else ""
+class Demos(NamedTuple):
+    """Which demonstrations a run trained on: `metaworld_demos`' `--expert_noise` (DART) and
+    `--post_success_steps`. `Demos()` is the protocol's plain ones (every row written before either existed)."""
+
+    expert_noise: float = 0.0
+    post_success_steps: int = 0
 
 
-def demos_label(expert_noise: float) -> str:
+PLAIN = Demos()
+
+
+def demos_suffix(demos: Demos) -> str:
+    """What sets other demonstrations apart in dataset and run folder names (nothing for the plain ones)."""
+    return ((f"_expertnoise{demos.expert_noise:g}" if demos.expert_noise else "")
+            + (f"_postsuccess{demos.post_success_steps}" if demos.post_success_steps else ""))
+
+
+def demos_label(demos: Demos) -> str:
     """How tables and messages name the demonstrations a run trained on."""
-    return f"DART demos (expert noise {expert_noise:g})" if expert_noise else "plain demos"
+    if demos == PLAIN:
+        return "plain demos"
+    past = f"{demos.post_success_steps} steps past success"
+    if not demos.expert_noise:
+        return f"demos run {past}"
+    return f"DART demos (expert noise {demos.expert_noise:g}" + (f", {past})" if demos.post_success_steps else ")")
 
 
-def row_expert_noise(row: dict) -> float:
-    """The expert noise of the demonstrations a results row trained on: 0 (the protocol's plain demonstrations)
-    where the row has no `expert_noise` field, as every row written before DART existed."""
-    return row.get("expert_noise", 0.0)
+def demos_flags(demos: Demos) -> list[str]:
+    """`metaworld_demos` flags that write these demonstrations."""
+    return ((["--expert_noise", str(demos.expert_noise)] if demos.expert_noise else [])
+            + (["--post_success_steps", str(demos.post_success_steps)] if demos.post_success_steps else []))
 
 
-def run_folder(out: Path, tasks: str, name: str, steps: int, seed: int, expert_noise: float = 0.0) -> Path:
+def demos_fields(demos: Demos) -> dict:
+    """A results row's fields for these demonstrations; none for the plain ones, so old rows read the same."""
+    return {k: v for k, v in demos._asdict().items() if v}
+
+
+def row_demos(row: dict) -> Demos:
+    """The demonstrations a results row trained on (`demos_fields`)."""
+    return Demos(row.get("expert_noise", 0.0), row.get("post_success_steps", 0))
+
+
+def run_folder(out: Path, tasks: str, name: str, steps: int, seed: int, demos: Demos = PLAIN) -> Path:
     """Where one run's training, evaluation and logs live. The budget is part of it: a set trained at two budgets
-    (equal updates per task) keeps both runs; so are the demonstrations (`expert_noise`)."""
-    return out / (tasks.replace(",", "+") + demos_suffix(expert_noise)) / name / f"{steps}steps" / f"seed{seed}"
+    (equal updates per task) keeps both runs; so are the demonstrations."""
+    return out / (tasks.replace(",", "+") + demos_suffix(demos)) / name / f"{steps}steps" / f"seed{seed}"
 
 
 def legacy_run_folder(out: Path, tasks: str, name: str, seed: int) -> Path:

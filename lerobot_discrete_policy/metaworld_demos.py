@@ -18,6 +18,11 @@ executed with Gaussian noise of std SIGMA added (the gripper's effort is not per
 expert's own clean action at the state the noisy execution reached. The data then shows how the expert corrects
 a drift, which clean demonstrations never visit; only episodes that still succeed are kept.
 
+`--post_success_steps K` keeps recording the expert for K steps after MetaWorld first reports success, where the
+episode otherwise ends. Success is a threshold (reach-v3: the tool centre within 5 cm of the goal), so demonstrations
+that stop at its first step never show the hand closer than the threshold nor coming to rest, and the chunks
+predicted from their last frames are mostly padding; with K = the chunk size they are whole.
+
     python -m lerobot_discrete_policy.metaworld_demos --tasks reach-v3,button-press-topdown-v3 \
         --episodes 20 --root data/mw --image_size 64 [--layout cameras --cameras corner2,corner3]
 """
@@ -94,24 +99,34 @@ def _frame(obs: dict, layout: str, image_size: int) -> dict:
 
 
 def expert_episode(
-    env: MetaworldCamerasEnv, expert, seed: int, layout: str, image_size: int, expert_noise: float = 0.0
+    env: MetaworldCamerasEnv,
+    expert,
+    seed: int,
+    layout: str,
+    image_size: int,
+    expert_noise: float = 0.0,
+    post_success_steps: int = 0,
 ):
     """Runs the scripted expert from a seeded initial state; returns its frames and whether it succeeded. With
     `expert_noise` > 0 the executed hand displacement is the expert's plus N(0, expert_noise^2) per axis (drawn from
-    a generator seeded with `seed`), and the recorded action stays the expert's clean one (DART)."""
+    a generator seeded with `seed`), and the recorded action stays the expert's clean one (DART). The episode ends
+    `post_success_steps` steps after the first success (the expert acting on), or at MetaWorld's step limit."""
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     frames = []
-    for _ in range(MAX_STEPS):
+    succeeded_at = None
+    for step in range(MAX_STEPS):
+        if succeeded_at is not None and step - succeeded_at >= post_success_steps:
+            break
         action = np.clip(expert.get_action(env.raw_observation), -1.0, 1.0).astype(np.float32)
         frames.append({**_frame(obs, layout, image_size), "action": action})
         executed = action.copy()
         if expert_noise > 0:
             executed[:3] = np.clip(executed[:3] + rng.normal(0.0, expert_noise, 3), -1.0, 1.0)
         obs, _, success, _, _ = env.step(executed)
-        if success:
-            return frames, True
-    return frames, False
+        if success and succeeded_at is None:
+            succeeded_at = step + 1
+    return frames, succeeded_at is not None
 
 
 def dataset_features(
@@ -142,6 +157,7 @@ def generate(
     repo_id: str = "local/metaworld",
     full_state: bool = False,
     expert_noise: float = 0.0,
+    post_success_steps: int = 0,
 ) -> dict[str, float]:
     """Writes `episodes` successful expert episodes per task; returns the expert's success rate per task (with
     `expert_noise`, that of the noisy execution)."""
@@ -151,6 +167,8 @@ def generate(
         raise ValueError(f"layout={layout!r} must be one of {LAYOUTS}.")
     if not expert_noise >= 0:
         raise ValueError(f"expert_noise={expert_noise!r} must be a standard deviation >= 0.")
+    if post_success_steps < 0:
+        raise ValueError(f"post_success_steps={post_success_steps!r} must be a number of steps >= 0.")
     cameras = list(cameras or ["corner2", "corner3"])
 
     def attempts(task_idx: int, task: str):
@@ -158,7 +176,9 @@ def generate(
         expert = TASK_POLICY_MAPPING[task]()
         try:
             for tried in itertools.count():
-                yield expert_episode(env, expert, seed + 10_000 * task_idx + tried, layout, image_size, expert_noise)
+                yield expert_episode(
+                    env, expert, seed + 10_000 * task_idx + tried, layout, image_size, expert_noise, post_success_steps
+                )
         finally:
             env.close()
             del env
@@ -186,6 +206,8 @@ def main() -> None:
     parser.add_argument("--expert_noise", type=float, default=0.0,
                         help="DART: std of the Gaussian noise added to the executed hand displacement (recorded "
                              "actions stay clean); 0 = plain demonstrations")
+    parser.add_argument("--post_success_steps", type=int, default=0,
+                        help="steps the expert goes on acting after MetaWorld first reports success; 0 = stop there")
     args = parser.parse_args()
     demos_cli(args.root, lambda: generate(
         resolve_tasks(args.tasks),
@@ -199,6 +221,7 @@ def main() -> None:
         args.repo_id,
         args.full_state,
         args.expert_noise,
+        args.post_success_steps,
     ))
 
 

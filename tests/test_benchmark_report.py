@@ -15,9 +15,9 @@ from benchmark_report import (  # noqa: E402
     assembly_failure_table,
     composition_table,
     decoder_reliance_table,
+    demos_table,
     embodiment_table,
     error_table,
-    expert_noise_table,
     goal_marker_table,
     horizon_table,
     inference_settings_table,
@@ -555,14 +555,14 @@ def test_reach_failure_table_lists_the_failures_closest_approach_and_checks_the_
     assert "Not measured yet" in reach_failure_table([], success)
 
 
-def test_expert_noise_table_holds_each_policy_against_its_plain_demo_runs_of_the_same_seeds():
+def test_demos_table_holds_each_policy_against_its_plain_demo_runs_of_the_same_seeds():
     plain = [_row(OURS, 1, 50, 70), _row(OURS, 2, 70, 90), _row("act:lr3e4", 1, 60, 60), _row("act:lr3e4", 2, 80, 80),
              _row("act:lr3e4", 3, 0, 0)]  # seed 3 was not run on DART demos: not averaged in
     dart = [{**_row(OURS, 1, 90, 90), "expert_noise": 0.2}, {**_row(OURS, 2, 70, 90), "expert_noise": 0.2},
             {**_row("act:lr3e4", 1, 60, 80), "expert_noise": 0.2},
             {**_row("act:lr3e4", 2, 60, 80), "expert_noise": 0.2},
             {**_row("diffusion", 1, 10, 10), "expert_noise": 0.2}]  # no plain row of its seed: n/a, not a mean
-    md = expert_noise_table(dart, plain)
+    md = demos_table(dart, plain, "--expert_noise 0.2", "DART")
     assert "expert noise 0.2" in md
     assert f"| `{OURS}` | DART | 80 | 90 | **85.0** | 7.1 | 1,2 |" in md
     assert f"| `{OURS}` | plain | 60 | 80 | **70.0** | 14.1 | 1,2 |" in md
@@ -570,7 +570,14 @@ def test_expert_noise_table_holds_each_policy_against_its_plain_demo_runs_of_the
     assert "| `diffusion` | plain | n/a | n/a | n/a | n/a | n/a | n/a | n/a |" in md
     assert f"- DART demos: `{OURS}` minus `act:lr3e4` **+15.0** points (on 2 seeds, fewer than the protocol's 3)." in md
     assert f"- plain demos: `{OURS}` minus `act:lr3e4` **+0.0** points (on 2 seeds" in md
-    assert "Not measured yet" in expert_noise_table([], plain)
+    assert "Not measured yet: `python examples/benchmark_success.py ... --expert_noise 0.2`" in demos_table(
+        [], plain, "--expert_noise 0.2", "DART")
+    past = [{**_row(OURS, 1, 100, 70), "post_success_steps": 16}, {**_row("act:lr3e4", 1, 40, 60), "post_success_steps": 16}]
+    md = demos_table(past, plain, "--post_success_steps 16", "past success")
+    assert "demos run 16 steps past success; plain:" in md
+    assert f"| `{OURS}` | past success | 100 | 70 | **85.0** | n/a (1 seed) | 1 |" in md
+    assert f"- past success demos: `{OURS}` minus `act:lr3e4` **+35.0** points (on 1 seed" in md
+    assert f"- plain demos: `{OURS}` minus `act:lr3e4` **+0.0** points (on 1 seed" in md
 
 
 def test_error_table_puts_each_tasks_errors_beside_the_success_of_the_same_runs():

@@ -11,6 +11,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 
 import benchmark_success  # noqa: E402
 from benchmark_success import policy_flags  # noqa: E402
+from run_layout import Demos, row_demos  # noqa: E402
 
 
 def test_tier_v_flags_give_every_peer_the_images_at_one_size():
@@ -56,7 +57,7 @@ def test_a_run_whose_evaluation_failed_is_evaluated_again_without_training_again
 
     monkeypatch.setattr(benchmark_success, "run_logged", fake_run_logged)
     args = argparse.Namespace(out=tmp_path, steps=30, tier="S", image_size=64, batch_size=8, eval_episodes=2,
-                              threads=1, jobs=1, expert_noise=0.0)
+                              threads=1, jobs=1, demos=Demos())
     with pytest.raises(RuntimeError, match="OpenGL"):
         benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), [], "act")
     row = benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), [], "act")
@@ -88,7 +89,7 @@ def test_a_set_run_at_two_budgets_keeps_both_runs_and_rescoring_reads_each_rows_
     rows = []
     for steps in (30, 60):
         args = argparse.Namespace(out=tmp_path, steps=steps, tier="S", image_size=64, batch_size=8, eval_episodes=2,
-                                  threads=1, jobs=1, expert_noise=0.0)
+                                  threads=1, jobs=1, demos=Demos())
         rows.append(benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), [], "act"))
     assert [r["mean_success"] for r in rows] == [50.0, 100.0]
     assert (tmp_path / "reach-v3/act/30steps/seed1/eval/eval_info.json").exists()  # not replaced by the 60-step run
@@ -114,20 +115,24 @@ def test_a_set_run_at_two_budgets_keeps_both_runs_and_rescoring_reads_each_rows_
     assert "reach-v3 act seed 3 30 steps" in capsys.readouterr().out  # its folder holds another run: left as it was
 
 
-def test_a_run_on_dart_demos_has_its_own_dataset_folder_and_row_beside_the_plain_run(tmp_path, monkeypatch):
+def test_a_run_on_other_demos_has_its_own_dataset_folder_and_row_beside_the_plain_run(tmp_path, monkeypatch):
     monkeypatch.setattr(benchmark_success, "run_logged", fake_lerobot(lambda path: "_expertnoise0.2/" in path))
     rows = []
-    for noise in (0.0, 0.2):
+    for demos in (Demos(), Demos(expert_noise=0.2), Demos(post_success_steps=16)):
         args = argparse.Namespace(out=tmp_path, steps=30, tier="S", image_size=64, batch_size=8, eval_episodes=2,
-                                  threads=1, jobs=1, expert_noise=noise)
+                                  threads=1, jobs=1, demos=demos)
         rows.append(benchmark_success.one_run(args, "reach-v3", "act", 1, Path("clip"), [], "act"))
-    plain, dart = rows
-    assert "expert_noise" not in plain and dart["expert_noise"] == 0.2
+    plain, dart, past = rows
+    assert "expert_noise" not in plain and "post_success_steps" not in plain and dart["expert_noise"] == 0.2
+    assert past["post_success_steps"] == 16 and "expert_noise" not in past
     assert f"--dataset.root={tmp_path}/data/reach-v3 " in plain["train_cmd"] + " "
     assert f"--dataset.root={tmp_path}/data/reach-v3_expertnoise0.2 " in dart["train_cmd"] + " "
-    assert [plain["mean_success"], dart["mean_success"]] == [50.0, 100.0]
-    assert (tmp_path / "reach-v3/act/30steps/seed1/eval/eval_info.json").exists()  # not replaced by the DART run
+    assert f"--dataset.root={tmp_path}/data/reach-v3_postsuccess16 " in past["train_cmd"] + " "
+    assert [plain["mean_success"], dart["mean_success"], past["mean_success"]] == [50.0, 100.0, 50.0]
+    assert (tmp_path / "reach-v3/act/30steps/seed1/eval/eval_info.json").exists()  # not replaced by the other runs
     assert benchmark_success.row_run_folder(tmp_path, dart) == tmp_path / "reach-v3_expertnoise0.2/act/30steps/seed1"
+    assert benchmark_success.row_run_folder(tmp_path, past) == tmp_path / "reach-v3_postsuccess16/act/30steps/seed1"
+    assert row_demos(past) == Demos(post_success_steps=16) and row_demos(plain) == Demos()
 
 
 def test_the_harness_counts_the_lerobot_runs_that_share_the_cpu(tmp_path):

@@ -104,3 +104,28 @@ def test_expert_noise_perturbs_the_execution_and_records_the_experts_clean_actio
         np.testing.assert_allclose(frame["action"], expected, atol=1e-5)
     with pytest.raises(ValueError, match="expert_noise"):
         generate(["reach-v3"], 1, Path("unused"), layout="state", expert_noise=-0.1)
+
+
+def test_post_success_steps_extend_the_episode_past_its_first_success_and_keep_what_came_before():
+    from lerobot.envs.metaworld import TASK_POLICY_MAPPING
+
+    from lerobot_discrete_policy.metaworld_demos import expert_episode, make_demo_env
+
+    env = make_demo_env("reach-v3", "state", [], 64, environment_state=True)
+    expert = TASK_POLICY_MAPPING["reach-v3"]()
+    try:
+        plain, plain_ok = expert_episode(env, expert, 3, "state", 64)
+        longer, longer_ok = expert_episode(env, expert, 3, "state", 64, post_success_steps=16)
+    finally:
+        env.close()
+    assert plain_ok and longer_ok
+    assert len(longer) == len(plain) + 16
+    for a, b in zip(plain, longer):
+        np.testing.assert_array_equal(a["observation.environment_state"], b["observation.environment_state"])
+        np.testing.assert_array_equal(a["action"], b["action"])
+    # the extra frames are the expert acting on at the goal: the hand keeps to within the success threshold's reach
+    goal = longer[0]["observation.environment_state"][-3:]
+    last_hand = longer[-1]["observation.environment_state"][:3]
+    assert np.linalg.norm(last_hand - goal) < np.linalg.norm(plain[-1]["observation.environment_state"][:3] - goal)
+    with pytest.raises(ValueError, match="post_success_steps"):
+        generate(["reach-v3"], 1, Path("unused"), layout="state", post_success_steps=-1)
