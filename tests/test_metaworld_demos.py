@@ -77,19 +77,24 @@ def test_task_groups():
         resolve_tasks("nope-v3")
 
 
-def test_expert_noise_perturbs_the_execution_and_records_the_experts_clean_action():
+def _expert_episodes(task: str, *settings: dict) -> tuple[list[tuple[list[dict], bool]], object]:
+    """The scripted expert's episode of `task` from env seed 3 (state layout), once per `expert_episode` keyword
+    settings; and the expert."""
     from lerobot.envs.metaworld import TASK_POLICY_MAPPING
 
     from lerobot_discrete_policy.metaworld_demos import expert_episode, make_demo_env
 
-    env = make_demo_env("push-v3", "state", [], 64, environment_state=True)
-    expert = TASK_POLICY_MAPPING["push-v3"]()
+    env = make_demo_env(task, "state", [], 64, environment_state=True)
+    expert = TASK_POLICY_MAPPING[task]()
     try:
-        clean, _ = expert_episode(env, expert, 3, "state", 64)
-        noisy, _ = expert_episode(env, expert, 3, "state", 64, expert_noise=0.3)
-        again, _ = expert_episode(env, expert, 3, "state", 64, expert_noise=0.3)
+        return [expert_episode(env, expert, 3, "state", 64, **kw) for kw in settings], expert
     finally:
         env.close()
+
+
+def test_expert_noise_perturbs_the_execution_and_records_the_experts_clean_action():
+    episodes, expert = _expert_episodes("push-v3", {}, {"expert_noise": 0.3}, {"expert_noise": 0.3})
+    (clean, _), (noisy, _), (again, _) = episodes
     # the noise is seeded by the episode: the same seed replays the same perturbed episode
     assert len(noisy) == len(again)
     assert all(np.array_equal(a["observation.state"], b["observation.state"]) for a, b in zip(noisy, again))
@@ -107,17 +112,7 @@ def test_expert_noise_perturbs_the_execution_and_records_the_experts_clean_actio
 
 
 def test_post_success_steps_extend_the_episode_past_its_first_success_and_keep_what_came_before():
-    from lerobot.envs.metaworld import TASK_POLICY_MAPPING
-
-    from lerobot_discrete_policy.metaworld_demos import expert_episode, make_demo_env
-
-    env = make_demo_env("reach-v3", "state", [], 64, environment_state=True)
-    expert = TASK_POLICY_MAPPING["reach-v3"]()
-    try:
-        plain, plain_ok = expert_episode(env, expert, 3, "state", 64)
-        longer, longer_ok = expert_episode(env, expert, 3, "state", 64, post_success_steps=16)
-    finally:
-        env.close()
+    ((plain, plain_ok), (longer, longer_ok)), _ = _expert_episodes("reach-v3", {}, {"post_success_steps": 16})
     assert plain_ok and longer_ok
     assert len(longer) == len(plain) + 16
     for a, b in zip(plain, longer):
