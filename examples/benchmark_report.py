@@ -1029,6 +1029,46 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     return "\n".join(out)
 
 
+def grasp_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
+    """Per checkpoint, task and set of env seeds, where its pick episodes lose the object
+    (examples/grasp_failures.py): the first stage each episode never reached, and the gripper's smallest opening,
+    how close the tool centre came and how high the object rose, per outcome."""
+    if not rows:
+        return ("Not measured yet: `python examples/grasp_failures.py --policy_path <run>/checkpoints/last/"
+                "pretrained_model --out examples/results/grasp_failures.jsonl`.\n")
+    stages = ("success", "not_reached", "not_lifted", "not_placed")
+    out = ["Each episode (LeRobot's eval rollout) is counted in the first stage it never reached: `not_reached`, the "
+           "tool centre never within 2 cm of the object (the scripted experts' grasp radius); `not_lifted`, reached "
+           "but the object never rose 2 cm; `not_placed`, lifted but not to the goal. Opening: MetaWorld's "
+           "observation 3, the fingers' separation (1 open). The scripted expert's fingers stop at about 0.48 on the "
+           "pick-out-of-hole puck and close to about 0.3 on nothing (tests/test_grasp_failures.py), so a smallest "
+           "opening near 0.3 is a grasp that closed beside the object. Opening, closest and lift: medians over the "
+           "episodes of each outcome (successes / failures). Env seeds 1000-1009 are the success tables' episodes "
+           "(lerobot-eval: that checkpoint's success on the task in its success row).",
+           "", "| run | seed | task | env seeds | " + " | ".join(stages) + " | smallest opening | closest cm "
+           "| lift cm | lerobot-eval % |", "|---" * (len(stages) + 8) + "|"]
+
+    def medians(r: dict, key: str, digits: int) -> str:
+        cells = []
+        for won in (True, False):
+            values = [e[key] for e in r["episodes"] if e["success"] == won]
+            cells.append(f"{statistics.median(values):.{digits}f}" if values else "-")
+        return " / ".join(cells)
+
+    for r, run in _diagnostic_runs(rows, success_rows):
+        counts = defaultdict(int)
+        for e in r["episodes"]:
+            counts[e["stage"]] += 1
+        ref = run["per_task_success"].get(r["task"]) if _success_row_episodes(r, run) else None
+        seed, env_seeds = _checkpoint_cells(r, run)[1:]
+        cells = [_checkpoint_cells(r, run)[0], seed, f"`{r['task']}`", env_seeds, *(str(counts[s]) for s in stages),
+                 medians(r, "min_opening", 2), medians(r, "closest_cm", 1), medians(r, "lift_cm", 1),
+                 f"{ref:.0f}" if ref is not None else "n/a"]
+        out.append("| " + " | ".join(cells) + " |")
+    out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")
+    return "\n".join(out)
+
+
 REACH_RADIUS_CM = 5.0  # MetaWorld reach-v3's success test: the tool centre within 5 cm of the goal
 
 
@@ -1795,6 +1835,9 @@ per-seed rows are in the inference settings table), beside the plain demonstrati
 ### How reach-v3 fails in closed loop
 
 {reach_failure_table(_load(RESULTS / "reach_failures.jsonl"), every_row)}
+### How pick tasks lose the object in closed loop
+
+{grasp_failure_table(_load(RESULTS / "grasp_failures.jsonl"), every_row)}
 ### Training on demonstrations that go on past success
 
 The demonstrations stop at the first step MetaWorld counts as a success, a threshold (reach-v3: within 5 cm of

@@ -1,0 +1,79 @@
+"""Where does a trained policy lose the object on a MetaWorld pick task (pick-out-of-hole-v3, pick-place-v3)?
+Each episode is run through LeRobot's own eval rollout (`assembly_failures.traced_rollout`: the env seeds
+`lerobot-eval --seed=S` gives the task's episodes) while a per-step callback reads the tool centre (`tcp_center`),
+the object (`_get_pos_objects()[:3]`) and the gripper's opening (MetaWorld's observation 3, the fingers' separation:
+1 open; the scripted expert's fingers stop near 0.5 on the puck and close to about 0.3 on nothing).
+
+Per episode: the closest the tool centre came to the object (`closest_cm`) and when, the smallest gripper opening
+(`min_opening`), how far the object rose above its start (`lift_cm`), and the first stage it never reached
+(`stage`): `not_reached` (the tool centre never within 2 cm of the object, the expert's own grasp radius),
+`not_lifted` (reached, but the object never rose 2 cm: the fingers closed beside it or too late), `not_placed`
+(lifted, but not to the goal), or `success`.
+
+    python examples/grasp_failures.py --policy_path <run>/checkpoints/last/pretrained_model \\
+        [--task pick-out-of-hole-v3 --n_episodes 10 --seed 1000 --episode_length 200] \\
+        [--policy_setting KEY=VALUE ...] [--out examples/results/grasp_failures.jsonl]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from assembly_failures import add_rollout_arguments, policy_settings, report_row, rollout_row, traced_rollout
+
+REACHED_CM = 2.0  # the scripted pick experts start closing the fingers within 2 cm of the object in the table plane
+LIFTED_CM = 2.0
+
+
+def tcp_object_and_opening(env) -> tuple[np.ndarray, np.ndarray, float]:
+    """The simulator's tool centre xyz and object xyz (metres), and the gripper's opening (observation 3), of one
+    `MetaworldCamerasEnv`."""
+    sim = env.unwrapped._env
+    return (np.asarray(sim.tcp_center, dtype=float).copy(), np.asarray(sim._get_pos_objects(), dtype=float)[:3].copy(),
+            float(env.unwrapped.raw_observation[3]))
+
+
+def episode_summary(tcp: np.ndarray, obj: np.ndarray, opening: np.ndarray, success: bool) -> dict:
+    """One episode from its per-step tool centre and object positions, both (T, 3) in metres, and gripper opening
+    (T,)."""
+    distance = np.linalg.norm(tcp - obj, axis=1)
+    closest = int(np.argmin(distance))
+    lift_cm = 100 * float(obj[:, 2].max() - obj[0, 2])
+    if success:
+        stage = "success"
+    elif 100 * distance[closest] > REACHED_CM:
+        stage = "not_reached"
+    elif lift_cm < LIFTED_CM:
+        stage = "not_lifted"
+    else:
+        stage = "not_placed"
+    return {
+        "success": success, "stage": stage,
+        "closest_cm": round(100 * float(distance[closest]), 2), "closest_step": closest,
+        "min_opening": round(float(opening.min()), 3), "lift_cm": round(lift_cm, 2),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_rollout_arguments(parser)
+    parser.add_argument("--task", default="pick-out-of-hole-v3")
+    args = parser.parse_args()
+    settings = policy_settings(args.policy_setting)
+
+    trace, success, last_step = traced_rollout(args.policy_path, args.task, args.n_episodes, args.seed,
+                                               args.episode_length, False, tcp_object_and_opening, settings)
+    episodes = []
+    for i in range(args.n_episodes):
+        tcp, obj, opening = (np.stack([s[k] for s in trace[i]]) for k in range(3))
+        episodes.append({"seed": args.seed + i, "steps": last_step[i] + 1,
+                         **episode_summary(tcp, obj, opening, bool(success[i]))})
+    row = rollout_row(args, "grasp_failures.py", args.task, settings,
+                      success_rate=100.0 * float(np.mean([e["success"] for e in episodes])), episodes=episodes)
+    report_row(row, ("policy_path", "task", "success_rate"), args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,59 @@
+"""examples/grasp_failures.py: the per-episode stage, and the facts about MetaWorld's gripper that its BENCHMARKS.md
+table reads the opening by (the expert's fingers stop near 0.5 on the puck; closed on nothing they reach about 0.3)."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+
+from grasp_failures import episode_summary, tcp_object_and_opening  # noqa: E402
+
+
+def _episode(tcp_x: list[float], obj_z: list[float], opening: list[float]) -> tuple[np.ndarray, ...]:
+    tcp = np.array([[x, 0.8, 0.05] for x in tcp_x])
+    obj = np.array([[0.0, 0.8, z] for z in obj_z])
+    return tcp, obj, np.array(opening)
+
+
+def test_episode_summary_names_the_first_stage_the_episode_never_reached():
+    far = episode_summary(*_episode([0.2, 0.1, 0.05], [0.05, 0.05, 0.05], [1.0, 1.0, 1.0]), success=False)
+    assert far["stage"] == "not_reached" and far["closest_cm"] == 5.0 and far["closest_step"] == 2
+
+    empty_grasp = episode_summary(*_episode([0.1, 0.01, 0.0], [0.05, 0.05, 0.06], [1.0, 0.6, 0.3]), success=False)
+    assert empty_grasp["stage"] == "not_lifted" and empty_grasp["min_opening"] == 0.3
+    assert empty_grasp["lift_cm"] == 1.0 and empty_grasp["closest_step"] == 2
+
+    dropped = episode_summary(*_episode([0.1, 0.0, 0.0], [0.05, 0.05, 0.12], [1.0, 0.5, 0.48]), success=False)
+    assert dropped["stage"] == "not_placed" and dropped["lift_cm"] == 7.0
+
+    done = episode_summary(*_episode([0.2, 0.1, 0.05], [0.05, 0.05, 0.05], [1.0, 1.0, 1.0]), success=True)
+    assert done["stage"] == "success" and done["success"] is True
+
+
+def test_the_scripted_expert_grasps_the_puck_and_an_empty_grasp_closes_further():
+    from lerobot.envs.metaworld import TASK_POLICY_MAPPING
+
+    from lerobot_discrete_policy.metaworld_env import MetaworldCamerasEnv
+
+    env = MetaworldCamerasEnv("pick-out-of-hole-v3", cameras=(), episode_length=200)
+    env.reset(seed=1000)
+    expert = TASK_POLICY_MAPPING["pick-out-of-hole-v3"]()  # the expert metaworld_demos records
+    steps = []
+    for _ in range(200):
+        _, _, success, _, _ = env.step(np.clip(expert.get_action(env.raw_observation), -1, 1))
+        steps.append(tcp_object_and_opening(env))
+        if success:
+            break
+    tcp, obj, opening = (np.stack([s[k] for s in steps]) for k in range(3))
+    summary = episode_summary(tcp, obj, opening, bool(success))
+    assert success and summary["lift_cm"] > 2.0
+    assert 0.4 < summary["min_opening"] < 0.6  # the fingers stop on the puck
+
+    env.reset(seed=1000)
+    for _ in range(30):
+        env.step(np.array([0.0, 0.0, 0.0, 1.0]))  # close with full effort where the hand starts, far from the puck
+    _, _, empty_opening = tcp_object_and_opening(env)
+    env.close()
+    assert empty_opening < 0.35 < summary["min_opening"]
