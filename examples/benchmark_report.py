@@ -1042,16 +1042,18 @@ def grasp_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
            "but the object never rose 2 cm; `not_placed`, lifted but not to the goal. Opening: MetaWorld's "
            "observation 3, the fingers' separation (1 open). The scripted expert's fingers stop at about 0.48 on the "
            "pick-out-of-hole puck and close to about 0.3 on nothing (tests/test_grasp_failures.py), so a smallest "
-           "opening near 0.3 is a grasp that closed beside the object. Opening, closest and lift: medians over the "
-           "episodes of each outcome (successes / failures). Env seeds 1000-1009 are the success tables' episodes "
+           "opening near 0.3 is a grasp that closed beside the object. Closing: the tool centre's distance to the "
+           "object when the fingers first closed past 0.6 (the experts: within about 1 cm; far more is a grasp "
+           "closed before the hand got there). Opening, closest, closing and lift: medians over the episodes of "
+           "each outcome (successes / failures; `-`: none). Env seeds 1000-1009 are the success tables' episodes "
            "(lerobot-eval: that checkpoint's success on the task in its success row).",
            "", "| run | seed | task | env seeds | " + " | ".join(stages) + " | smallest opening | closest cm "
-           "| lift cm | lerobot-eval % |", "|---" * (len(stages) + 8) + "|"]
+           "| closing cm | lift cm | lerobot-eval % |", "|---" * (len(stages) + 9) + "|"]
 
     def medians(r: dict, key: str, digits: int) -> str:
         cells = []
         for won in (True, False):
-            values = [e[key] for e in r["episodes"] if e["success"] == won]
+            values = [e[key] for e in r["episodes"] if e["success"] == won and e.get(key) is not None]
             cells.append(f"{statistics.median(values):.{digits}f}" if values else "-")
         return " / ".join(cells)
 
@@ -1062,7 +1064,8 @@ def grasp_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
         ref = run["per_task_success"].get(r["task"]) if _success_row_episodes(r, run) else None
         seed, env_seeds = _checkpoint_cells(r, run)[1:]
         cells = [_checkpoint_cells(r, run)[0], seed, f"`{r['task']}`", env_seeds, *(str(counts[s]) for s in stages),
-                 medians(r, "min_opening", 2), medians(r, "closest_cm", 1), medians(r, "lift_cm", 1),
+                 medians(r, "min_opening", 2), medians(r, "closest_cm", 1), medians(r, "closing_cm", 1),
+                 medians(r, "lift_cm", 1),
                  f"{ref:.0f}" if ref is not None else "n/a"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")

@@ -5,9 +5,10 @@ the object (`_get_pos_objects()[:3]`) and the gripper's opening (MetaWorld's obs
 1 open; the scripted expert's fingers stop near 0.5 on the puck and close to about 0.3 on nothing).
 
 Per episode: the closest the tool centre came to the object (`closest_cm`) and when, the smallest gripper opening
-(`min_opening`), how far the object rose above its start (`lift_cm`), and the first stage it never reached
-(`stage`): `not_reached` (the tool centre never within 2 cm of the object, the expert's own grasp radius),
-`not_lifted` (reached, but the object never rose 2 cm: the fingers closed beside it or too late), `not_placed`
+(`min_opening`), how far the tool centre was from the object when the fingers first closed past 0.6
+(`closing_cm`, at `closing_step`; None if they never did), how far the object rose above its start (`lift_cm`), and
+the first stage it never reached (`stage`): `not_reached` (the tool centre never within 2 cm of the object, the expert's own grasp radius),
+`not_lifted` (reached, but the object never rose 2 cm: the fingers closed beside it, too early or too late), `not_placed`
 (lifted, but not to the goal), or `success`.
 
     python examples/grasp_failures.py --policy_path <run>/checkpoints/last/pretrained_model \\
@@ -25,6 +26,10 @@ from assembly_failures import add_rollout_arguments, policy_settings, report_row
 
 REACHED_CM = 2.0  # the scripted pick experts start closing the fingers within 2 cm of the object in the table plane
 LIFTED_CM = 2.0
+# The fingers pass this opening on their way from open (1) to the scripted expert's grip on the object (about 0.48)
+# or to shut on nothing (about 0.3); where the tool centre is then says whether the grasp was timed to the object
+# (the experts: within about 1 cm) or closed before it got there.
+CLOSING_OPENING = 0.6
 
 
 def tcp_object_and_opening(env) -> tuple[np.ndarray, np.ndarray, float]:
@@ -40,6 +45,7 @@ def episode_summary(tcp: np.ndarray, obj: np.ndarray, opening: np.ndarray, succe
     (T,)."""
     distance = np.linalg.norm(tcp - obj, axis=1)
     closest = int(np.argmin(distance))
+    closing = int(np.argmax(opening < CLOSING_OPENING)) if (opening < CLOSING_OPENING).any() else None
     lift_cm = 100 * float(obj[:, 2].max() - obj[0, 2])
     if success:
         stage = "success"
@@ -53,6 +59,7 @@ def episode_summary(tcp: np.ndarray, obj: np.ndarray, opening: np.ndarray, succe
         "success": success, "stage": stage,
         "closest_cm": round(100 * float(distance[closest]), 2), "closest_step": closest,
         "min_opening": round(float(opening.min()), 3), "lift_cm": round(lift_cm, 2),
+        "closing_step": closing, "closing_cm": None if closing is None else round(100 * float(distance[closing]), 2),
     }
 
 

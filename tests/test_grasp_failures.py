@@ -1,5 +1,6 @@
 """examples/grasp_failures.py: the per-episode stage, and the facts about MetaWorld's gripper that its BENCHMARKS.md
-table reads the opening by (the expert's fingers stop near 0.5 on the puck; closed on nothing they reach about 0.3)."""
+table reads the opening by (the expert's fingers close with the tool centre at the puck and stop near 0.5 on it;
+closed on nothing they reach about 0.3)."""
 
 import sys
 from pathlib import Path
@@ -24,6 +25,10 @@ def test_episode_summary_names_the_first_stage_the_episode_never_reached():
     empty_grasp = episode_summary(*_episode([0.1, 0.01, 0.0], [0.05, 0.05, 0.06], [1.0, 0.6, 0.3]), success=False)
     assert empty_grasp["stage"] == "not_lifted" and empty_grasp["min_opening"] == 0.3
     assert empty_grasp["lift_cm"] == 1.0 and empty_grasp["closest_step"] == 2
+    assert empty_grasp["closing_step"] == 2 and empty_grasp["closing_cm"] == 1.0
+    assert far["closing_step"] is None and far["closing_cm"] is None  # the fingers never closed
+    early = episode_summary(*_episode([0.1, 0.05, 0.0], [0.05, 0.05, 0.05], [0.5, 0.3, 0.3]), success=False)
+    assert early["closing_step"] == 0 and early["closing_cm"] == 10.0  # shut 10 cm before the object
 
     dropped = episode_summary(*_episode([0.1, 0.0, 0.0], [0.05, 0.05, 0.12], [1.0, 0.5, 0.48]), success=False)
     assert dropped["stage"] == "not_placed" and dropped["lift_cm"] == 7.0
@@ -50,6 +55,7 @@ def test_the_scripted_expert_grasps_the_puck_and_an_empty_grasp_closes_further()
     summary = episode_summary(tcp, obj, opening, bool(success))
     assert success and summary["lift_cm"] > 2.0
     assert 0.4 < summary["min_opening"] < 0.6  # the fingers stop on the puck
+    assert summary["closing_cm"] < 1.5  # and close with the tool centre at it
 
     env.reset(seed=1000)
     for _ in range(30):
