@@ -6,10 +6,11 @@ the object (`_get_pos_objects()[:3]`) and the gripper's opening (MetaWorld's obs
 
 Per episode: the closest the tool centre came to the object (`closest_cm`) and when, the smallest gripper opening
 (`min_opening`), how far the tool centre was from the object when the fingers first closed past 0.6
-(`closing_cm`, at `closing_step`; None if they never did), how far the object rose above its start (`lift_cm`), and
-the first stage it never reached (`stage`): `not_reached` (the tool centre never within 2 cm of the object, the expert's own grasp radius),
-`not_lifted` (reached, but the object never rose 2 cm: the fingers closed beside it, too early or too late), `not_placed`
-(lifted, but not to the goal), or `success`.
+(`closing_cm`, at `closing_step`; None if they never did), the median grip effort the policy commanded while
+gripping until then (`grip_effort`: the 4th action component where above 0.05), how far the object rose above its
+start (`lift_cm`), and the first stage it never reached (`stage`): `not_reached` (the tool centre never within
+2 cm of the object, the expert's own grasp radius), `not_lifted` (reached, but the object never rose 2 cm: the
+fingers closed beside it, too early or too late), `not_placed` (lifted, but not to the goal), or `success`.
 
     python examples/grasp_failures.py --policy_path <run>/checkpoints/last/pretrained_model \\
         [--task pick-out-of-hole-v3 --n_episodes 10 --seed 1000 --episode_length 200] \\
@@ -30,22 +31,28 @@ LIFTED_CM = 2.0
 # or to shut on nothing (about 0.3); where the tool centre is then says whether the grasp was timed to the object
 # (the experts: within about 1 cm) or closed before it got there.
 CLOSING_OPENING = 0.6
+GRIPPING_EFFORT = 0.05  # a commanded grip effort above this counts as gripping
 
 
-def tcp_object_and_opening(env) -> tuple[np.ndarray, np.ndarray, float]:
-    """The simulator's tool centre xyz and object xyz (metres), and the gripper's opening (observation 3), of one
-    `MetaworldCamerasEnv`."""
+def grasp_state(env) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Of one `MetaworldCamerasEnv`: the simulator's tool centre xyz and object xyz (metres), the gripper's opening
+    (observation 3), and the grip effort the last action commanded (its 4th component as the simulator applied it,
+    clipped to [-1, 1]: the finger actuators' control)."""
     sim = env.unwrapped._env
     return (np.asarray(sim.tcp_center, dtype=float).copy(), np.asarray(sim._get_pos_objects(), dtype=float)[:3].copy(),
-            float(env.unwrapped.raw_observation[3]))
+            float(env.unwrapped.raw_observation[3]), float(sim.data.ctrl[0]))
 
 
-def episode_summary(tcp: np.ndarray, obj: np.ndarray, opening: np.ndarray, success: bool) -> dict:
-    """One episode from its per-step tool centre and object positions, both (T, 3) in metres, and gripper opening
-    (T,)."""
+def episode_summary(tcp: np.ndarray, obj: np.ndarray, opening: np.ndarray, effort: np.ndarray, success: bool) -> dict:
+    """One episode from its per-step tool centre and object positions, both (T, 3) in metres, gripper opening (T,)
+    and commanded grip effort (T,)."""
     distance = np.linalg.norm(tcp - obj, axis=1)
     closest = int(np.argmin(distance))
     closing = int(np.argmax(opening < CLOSING_OPENING)) if (opening < CLOSING_OPENING).any() else None
+    # The effort sets how fast the fingers close: the pick-out-of-hole expert grips at 0.1 all the way down, slow
+    # enough to reach the puck before they shut.
+    gripping = effort[: None if closing is None else closing + 1]
+    gripping = gripping[gripping > GRIPPING_EFFORT]
     lift_cm = 100 * float(obj[:, 2].max() - obj[0, 2])
     if success:
         stage = "success"
@@ -60,6 +67,7 @@ def episode_summary(tcp: np.ndarray, obj: np.ndarray, opening: np.ndarray, succe
         "closest_cm": round(100 * float(distance[closest]), 2), "closest_step": closest,
         "min_opening": round(float(opening.min()), 3), "lift_cm": round(lift_cm, 2),
         "closing_step": closing, "closing_cm": None if closing is None else round(100 * float(distance[closing]), 2),
+        "grip_effort": round(float(np.median(gripping)), 3) if gripping.size else None,
     }
 
 
@@ -71,12 +79,12 @@ def main() -> None:
     settings = policy_settings(args.policy_setting)
 
     trace, success, last_step = traced_rollout(args.policy_path, args.task, args.n_episodes, args.seed,
-                                               args.episode_length, False, tcp_object_and_opening, settings)
+                                               args.episode_length, False, grasp_state, settings)
     episodes = []
     for i in range(args.n_episodes):
-        tcp, obj, opening = (np.stack([s[k] for s in trace[i]]) for k in range(3))
+        tcp, obj, opening, effort = (np.stack([s[k] for s in trace[i]]) for k in range(4))
         episodes.append({"seed": args.seed + i, "steps": last_step[i] + 1,
-                         **episode_summary(tcp, obj, opening, bool(success[i]))})
+                         **episode_summary(tcp, obj, opening, effort, bool(success[i]))})
     row = rollout_row(args, "grasp_failures.py", args.task, settings,
                       success_rate=100.0 * float(np.mean([e["success"] for e in episodes])), episodes=episodes)
     report_row(row, ("policy_path", "task", "success_rate"), args.out)
