@@ -1044,14 +1044,16 @@ def grasp_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
            "pick-out-of-hole puck and close to about 0.3 on nothing (tests/test_grasp_failures.py), so a smallest "
            "opening near 0.3 is a grasp that closed beside the object. Closing: the tool centre's distance to the "
            "object when the fingers first closed past 0.6 (the experts: within about 1 cm; far more is a grasp "
-           "closed before the hand got there). Grip effort: the median gripper command (the action's 4th component, "
-           "where above 0.05) up to that step; it sets how fast the fingers close: the pick-out-of-hole expert "
-           "grips at 0.1 from 15 cm above the puck all the way down, which 30 steps on nothing leaves above 0.7 "
-           "open, while 1.0 shuts them below 0.35. Opening, closest, closing, effort and lift: medians over the "
+           "closed before the hand got there). Closing step: that step (actions taken). Grip step: the first action "
+           "that gripped (4th component above 0.05); grip effort: the median of that component from there to the "
+           "closing step. The effort sets how fast the fingers close: the pick-out-of-hole expert grips at 0.1 "
+           "from its 21st action, 15 cm above the puck, and its fingers pass 0.6 50-odd actions later with the "
+           "tool centre at the puck; 30 actions at 0.1 on nothing leave them above 0.7 open, at 1.0 below 0.35. Opening, closest, closing, effort and lift: medians over the "
            "episodes of each outcome (successes / failures; `-`: none; n/a: a row from before the field). Env seeds 1000-1009 are the success tables' episodes "
            "(lerobot-eval: that checkpoint's success on the task in its success row).",
            "", "| run | seed | task | env seeds | " + " | ".join(stages) + " | smallest opening | closest cm "
-           "| closing cm | grip effort | lift cm | lerobot-eval % |", "|---" * (len(stages) + 10) + "|"]
+           "| closing cm | closing step | grip step | grip effort | lift cm | lerobot-eval % |",
+           "|---" * (len(stages) + 12) + "|"]
 
     def medians(r: dict, key: str, digits: int) -> str:
         cells = []
@@ -1070,7 +1072,8 @@ def grasp_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
         seed, env_seeds = _checkpoint_cells(r, run)[1:]
         cells = [_checkpoint_cells(r, run)[0], seed, f"`{r['task']}`", env_seeds, *(str(counts[s]) for s in stages),
                  medians(r, "min_opening", 2), medians(r, "closest_cm", 1), medians(r, "closing_cm", 1),
-                 medians(r, "grip_effort", 2), medians(r, "lift_cm", 1),
+                 medians(r, "closing_step", 0), medians(r, "grip_step", 0), medians(r, "grip_effort", 2),
+                 medians(r, "lift_cm", 1),
                  f"{ref:.0f}" if ref is not None else "n/a"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")

@@ -6,11 +6,13 @@ the object (`_get_pos_objects()[:3]`) and the gripper's opening (MetaWorld's obs
 
 Per episode: the closest the tool centre came to the object (`closest_cm`) and when, the smallest gripper opening
 (`min_opening`), how far the tool centre was from the object when the fingers first closed past 0.6
-(`closing_cm`, at `closing_step`; None if they never did), the median grip effort the policy commanded while
-gripping until then (`grip_effort`: the 4th action component where above 0.05), how far the object rose above its
+(`closing_cm`, at `closing_step`; None if they never did), when the policy first gripped (`grip_step`: an action's
+4th component above 0.05) and its median grip effort until the fingers closed (`grip_effort`), how far the object
+rose above its
 start (`lift_cm`), and the first stage it never reached (`stage`): `not_reached` (the tool centre never within
 2 cm of the object, the expert's own grasp radius), `not_lifted` (reached, but the object never rose 2 cm: the
 fingers closed beside it, too early or too late), `not_placed` (lifted, but not to the goal), or `success`.
+Steps count the actions taken: step t is the state after t actions (0: the reset).
 
     python examples/grasp_failures.py --policy_path <run>/checkpoints/last/pretrained_model \\
         [--task pick-out-of-hole-v3 --n_episodes 10 --seed 1000 --episode_length 200] \\
@@ -45,7 +47,7 @@ def grasp_state(env) -> tuple[np.ndarray, np.ndarray, float, float]:
 
 def episode_summary(tcp: np.ndarray, obj: np.ndarray, opening: np.ndarray, effort: np.ndarray, success: bool) -> dict:
     """One episode from its per-step tool centre and object positions, both (T, 3) in metres, gripper opening (T,)
-    and commanded grip effort (T,)."""
+    and commanded grip effort (T,), entry t seen after t actions (entry 0: the reset). Steps are those indices."""
     distance = np.linalg.norm(tcp - obj, axis=1)
     closest = int(np.argmin(distance))
     closing = int(np.argmax(opening < CLOSING_OPENING)) if (opening < CLOSING_OPENING).any() else None
@@ -53,6 +55,7 @@ def episode_summary(tcp: np.ndarray, obj: np.ndarray, opening: np.ndarray, effor
     # enough to reach the puck before they shut.
     gripping = effort[: None if closing is None else closing + 1]
     gripping = gripping[gripping > GRIPPING_EFFORT]
+    grip = int(np.argmax(effort > GRIPPING_EFFORT)) if (effort > GRIPPING_EFFORT).any() else None
     lift_cm = 100 * float(obj[:, 2].max() - obj[0, 2])
     if success:
         stage = "success"
@@ -67,7 +70,7 @@ def episode_summary(tcp: np.ndarray, obj: np.ndarray, opening: np.ndarray, effor
         "closest_cm": round(100 * float(distance[closest]), 2), "closest_step": closest,
         "min_opening": round(float(opening.min()), 3), "lift_cm": round(lift_cm, 2),
         "closing_step": closing, "closing_cm": None if closing is None else round(100 * float(distance[closing]), 2),
-        "grip_effort": round(float(np.median(gripping)), 3) if gripping.size else None,
+        "grip_step": grip, "grip_effort": round(float(np.median(gripping)), 3) if gripping.size else None,
     }
 
 

@@ -36,6 +36,7 @@ def test_episode_summary_names_the_first_stage_the_episode_never_reached():
     slow = episode_summary(*_episode([0.1, 0.05, 0.0], [0.05, 0.05, 0.05], [0.9, 0.8, 0.7], [0.0, 0.1, 0.3]),
                            success=False)
     assert slow["grip_effort"] == 0.2  # never closed: the median over the gripping steps of the episode
+    assert slow["grip_step"] == 1 and early["grip_step"] == 0 and far["grip_step"] is None
 
     dropped = episode_summary(*_episode([0.1, 0.0, 0.0], [0.05, 0.05, 0.12], [1.0, 0.5, 0.48]), success=False)
     assert dropped["stage"] == "not_placed" and dropped["lift_cm"] == 7.0
@@ -52,7 +53,7 @@ def test_the_scripted_expert_grasps_the_puck_and_an_empty_grasp_closes_further()
     env = MetaworldCamerasEnv("pick-out-of-hole-v3", cameras=(), episode_length=200)
     env.reset(seed=1000)
     expert = TASK_POLICY_MAPPING["pick-out-of-hole-v3"]()  # the expert metaworld_demos records
-    steps = []
+    steps = [grasp_state(env)]  # as the rollout records: after the reset, then after each action
     for _ in range(200):
         _, _, success, _, _ = env.step(np.clip(expert.get_action(env.raw_observation), -1, 1))
         steps.append(grasp_state(env))
@@ -64,6 +65,7 @@ def test_the_scripted_expert_grasps_the_puck_and_an_empty_grasp_closes_further()
     assert 0.4 < summary["min_opening"] < 0.6  # the fingers stop on the puck
     assert summary["closing_cm"] < 1.5  # and close with the tool centre at it
     assert summary["grip_effort"] == 0.1  # gripping gently all the way down (the grip the table compares with)
+    assert summary["grip_step"] == 21 and 70 <= summary["closing_step"] <= 80  # from high above; shut 50 steps on
 
     empty = {}
     for grip in (0.1, 1.0):  # close where the hand starts, far from the puck
