@@ -1048,12 +1048,17 @@ def grasp_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
            "that gripped (4th component above 0.05); grip effort: the median of that component from there to the "
            "closing step. The effort sets how fast the fingers close: the pick-out-of-hole expert grips at 0.1 "
            "from its 21st action, 15 cm above the puck, and its fingers pass 0.6 50-odd actions later with the "
-           "tool centre at the puck; 30 actions at 0.1 on nothing leave them above 0.7 open, at 1.0 below 0.35. Opening, closest, closing, effort and lift: medians over the "
+           "tool centre at the puck; 30 actions at 0.1 on nothing leave them above 0.7 open, at 1.0 below 0.35. "
+           "Reached step: the first step with the tool centre within 2 cm of the object; waiting dz: the tool "
+           "centre's median height above the object (cm, negative below) from then to the closing step. The expert "
+           "waits for its slow grip bobbing the hand over the puck (seed 1000: reached at 33, waiting dz -1.1, "
+           "closing at 74; tests/test_grasp_failures.py holds it between -1.8 and -0.5); a hand held lower jams the "
+           "fingers (they stall open) and later lifts without the puck. Opening, closest, closing, effort and lift: medians over the "
            "episodes of each outcome (successes / failures; `-`: none; n/a: a row from before the field). Env seeds 1000-1009 are the success tables' episodes "
            "(lerobot-eval: that checkpoint's success on the task in its success row).",
            "", "| run | seed | task | env seeds | " + " | ".join(stages) + " | smallest opening | closest cm "
-           "| closing cm | closing step | grip step | grip effort | lift cm | lerobot-eval % |",
-           "|---" * (len(stages) + 12) + "|"]
+           "| closing cm | closing step | grip step | grip effort | reached step | waiting dz cm | lift cm "
+           "| lerobot-eval % |", "|---" * (len(stages) + 14) + "|"]
 
     def medians(r: dict, key: str, digits: int) -> str:
         cells = []
@@ -1073,7 +1078,7 @@ def grasp_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
         cells = [_checkpoint_cells(r, run)[0], seed, f"`{r['task']}`", env_seeds, *(str(counts[s]) for s in stages),
                  medians(r, "min_opening", 2), medians(r, "closest_cm", 1), medians(r, "closing_cm", 1),
                  medians(r, "closing_step", 0), medians(r, "grip_step", 0), medians(r, "grip_effort", 2),
-                 medians(r, "lift_cm", 1),
+                 medians(r, "reached_step", 0), medians(r, "waiting_dz_cm", 1), medians(r, "lift_cm", 1),
                  f"{ref:.0f}" if ref is not None else "n/a"]
         out.append("| " + " | ".join(cells) + " |")
     out.append("\nCommands: " + "; ".join(f"{r['date']}: `{r['command']}`" for r in rows) + ".\n")

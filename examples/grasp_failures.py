@@ -7,8 +7,9 @@ the object (`_get_pos_objects()[:3]`) and the gripper's opening (MetaWorld's obs
 Per episode: the closest the tool centre came to the object (`closest_cm`) and when, the smallest gripper opening
 (`min_opening`), how far the tool centre was from the object when the fingers first closed past 0.6
 (`closing_cm`, at `closing_step`; None if they never did), when the policy first gripped (`grip_step`: an action's
-4th component above 0.05) and its median grip effort until the fingers closed (`grip_effort`), how far the object
-rose above its
+4th component above 0.05) and its median grip effort until the fingers closed (`grip_effort`), the first step
+with the tool centre within 2 cm of the object (`reached_step`) and its median height above the object from then
+until the fingers closed (`waiting_dz_cm`, negative below), how far the object rose above its
 start (`lift_cm`), and the first stage it never reached (`stage`): `not_reached` (the tool centre never within
 2 cm of the object, the expert's own grasp radius), `not_lifted` (reached, but the object never rose 2 cm: the
 fingers closed beside it, too early or too late), `not_placed` (lifted, but not to the goal), or `success`.
@@ -56,6 +57,11 @@ def episode_summary(tcp: np.ndarray, obj: np.ndarray, opening: np.ndarray, effor
     gripping = effort[: None if closing is None else closing + 1]
     gripping = gripping[gripping > GRIPPING_EFFORT]
     grip = int(np.argmax(effort > GRIPPING_EFFORT)) if (effort > GRIPPING_EFFORT).any() else None
+    # While the slow grip closes, the expert bobs the hand up and down over the puck (its target flips between the
+    # puck and the goal as the puck rises); a hand held pressed down instead jams the fingers.
+    near = 100 * distance < REACHED_CM
+    reached = int(np.argmax(near)) if near.any() else None
+    waiting = (tcp[:, 2] - obj[:, 2])[reached: None if closing is None else closing + 1] if reached is not None else []
     lift_cm = 100 * float(obj[:, 2].max() - obj[0, 2])
     if success:
         stage = "success"
@@ -71,6 +77,8 @@ def episode_summary(tcp: np.ndarray, obj: np.ndarray, opening: np.ndarray, effor
         "min_opening": round(float(opening.min()), 3), "lift_cm": round(lift_cm, 2),
         "closing_step": closing, "closing_cm": None if closing is None else round(100 * float(distance[closing]), 2),
         "grip_step": grip, "grip_effort": round(float(np.median(gripping)), 3) if gripping.size else None,
+        "reached_step": reached,
+        "waiting_dz_cm": round(100 * float(np.median(waiting)), 2) if len(waiting) else None,
     }
 
 

@@ -564,20 +564,21 @@ def test_grasp_failure_table_counts_the_stages_with_each_outcomes_grasp():
     def episode(stage, opening, closest, lift, closing=None, effort=None):
         return {"success": stage == "success", "stage": stage, "min_opening": opening, "closest_cm": closest,
                 "lift_cm": lift, "closing_cm": closing, "closing_step": closing and 70 + 10 * closing,
-                "grip_step": effort and 21, "grip_effort": effort}
+                "grip_step": effort and 21, "grip_effort": effort, "reached_step": closing and 33,
+                "waiting_dz_cm": closing and -closing}
     row = {"policy_path": path, "task": "pick-out-of-hole-v3", "seed": 1000, "n_episodes": 2,
            "date": "2026-12-25 05:00 UTC", "command": "c",
            "episodes": [episode("success", 0.48, 0.3, 20.0, 0.5, 0.1), episode("not_lifted", 0.3, 0.5, 1.0, 6.0, 0.9)]}
     md = grasp_failure_table([row], success)
     assert (f"| Tier S `assembly-v3,hand-insert-v3,pick-out-of-hole-v3` 2000 steps `{OURS}` | 7 "
             "| `pick-out-of-hole-v3` | 1000-1001 | 1 | 0 | 1 | 0 | 0.48 / 0.30 | 0.3 / 0.5 | 0.5 / 6.0 | 75 / 130 "
-            "| 21 / 21 | 0.10 / 0.90 | 20.0 / 1.0 | 50 |") in md
+            "| 21 / 21 | 0.10 / 0.90 | 33 / 33 | -0.5 / -6.0 | 20.0 / 1.0 | 50 |") in md
     # fingers that never closed, nor gripped: no closing distance or step, no grip step or effort
     missed = {**row, "episodes": [episode("not_reached", 1.0, 6.0, 0.0)] * 2}
-    assert "| 0 | 2 | 0 | 0 | - / 1.00 | - / 6.0 | - / - | - / - | - / - | - / - | - / 0.0 | 50 |" in (
+    assert "| 0 | 2 | 0 | 0 | - / 1.00 | - / 6.0 | - / - | - / - | - / - | - / - | - / - | - / - | - / 0.0 | 50 |" in (
         grasp_failure_table([missed], success))
     older = {**row, "episodes": [{k: v for k, v in e.items() if k != "grip_effort"} for e in row["episodes"]]}
-    assert "| 21 / 21 | n/a | 20.0 / 1.0 |" in grasp_failure_table([older], success)  # recorded before the field
+    assert "| 21 / 21 | n/a | 33 / 33 |" in grasp_failure_table([older], success)  # recorded before the field
     assert "Not measured yet" in grasp_failure_table([], success)
 
 

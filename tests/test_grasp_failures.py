@@ -33,6 +33,8 @@ def test_episode_summary_names_the_first_stage_the_episode_never_reached():
                             success=False)
     assert early["closing_step"] == 0 and early["closing_cm"] == 10.0  # shut 10 cm before the object
     assert early["grip_effort"] == 0.8  # the effort up to the closing step only
+    assert early["reached_step"] == 2 and early["waiting_dz_cm"] is None  # reached after the fingers had closed
+    assert empty_grasp["reached_step"] == 1 and empty_grasp["waiting_dz_cm"] == -0.5  # level, then 1 cm below
     slow = episode_summary(*_episode([0.1, 0.05, 0.0], [0.05, 0.05, 0.05], [0.9, 0.8, 0.7], [0.0, 0.1, 0.3]),
                            success=False)
     assert slow["grip_effort"] == 0.2  # never closed: the median over the gripping steps of the episode
@@ -66,6 +68,8 @@ def test_the_scripted_expert_grasps_the_puck_and_an_empty_grasp_closes_further()
     assert summary["closing_cm"] < 1.5  # and close with the tool centre at it
     assert summary["grip_effort"] == 0.1  # gripping gently all the way down (the grip the table compares with)
     assert summary["grip_step"] == 21 and 70 <= summary["closing_step"] <= 80  # from high above; shut 50 steps on
+    assert summary["reached_step"] < summary["closing_step"]
+    assert -1.8 < summary["waiting_dz_cm"] < -0.5  # bobbing over the puck while the fingers close, not held down
 
     empty = {}
     for grip in (0.1, 1.0):  # close where the hand starts, far from the puck
