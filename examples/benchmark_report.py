@@ -296,6 +296,7 @@ def success_tables(rows: list[dict]) -> tuple[str, dict]:
         key = (tier, tasks, steps)
         summary[key] = {}
         for policy, runs in sorted(policies.items(), key=lambda kv: -statistics.mean(r["mean_success"] for r in kv[1])):
+            runs = sorted(runs, key=lambda r: r["seed"])  # parallel runs finish, and are recorded, in any order
             per_task = [statistics.mean(r["per_task_success"][t] for r in runs) for t in task_names]
             means = [r["mean_success"] for r in runs]
             sd = statistics.stdev(means) if len(means) > 1 else None

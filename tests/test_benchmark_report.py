@@ -60,9 +60,9 @@ def test_success_table_means_spread_and_gap():
 
 
 def test_success_table_says_how_each_seed_shared_the_cpu():
-    rows = [_row("discrete", 1, 80, 60), {**_row("discrete", 2, 60, 40), "jobs": 3}, _row("act", 1, 50, 30)]
-    md, _ = success_tables(rows)
-    assert "| `discrete` | 70 | 50 | **60.0** | 14.1 | 1,2 | 1 | 2 | 2x1,3x1 |" in md
+    rows = [{**_row("discrete", 2, 60, 40), "jobs": 3}, _row("discrete", 1, 80, 60), _row("act", 1, 50, 30)]
+    md, _ = success_tables(rows)  # seed 2's run finished first
+    assert "| `discrete` | 70 | 50 | **60.0** | 14.1 | 1,2 | 1 | 2 | 2x1,3x1 |" in md  # in seed order
     # A measured count (two harnesses of --jobs 1 side by side) wins over the harness's own flag.
     rows[2] = {**rows[2], "jobs": 1, "runs_seen": 2}
     md, _ = success_tables(rows)
