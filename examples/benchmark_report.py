@@ -1053,10 +1053,15 @@ def grasp_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
            "Reached step: the first step with the tool centre within 2 cm of the object; waiting dz: the tool "
            "centre's median height above the object (cm, negative below) from then to the closing step. The expert "
            "waits for its slow grip bobbing the hand over the puck (seed 1000: reached at 33, waiting dz -1.1, "
-           "closing at 74; tests/test_grasp_failures.py holds it between -1.8 and -0.5); a hand held lower jams the "
-           "fingers (they stall open) and later lifts without the puck. Opening, closest, closing, effort and lift: medians over the "
-           "episodes of each outcome (successes / failures; `-`: none; n/a: a row from before the field). Env seeds 1000-1009 are the success tables' episodes "
-           "(lerobot-eval: that checkpoint's success on the task in its success row).",
+           "closing at 74; tests/test_grasp_failures.py holds it between -1.8 and -0.5); a policy that instead "
+           "holds the hand about 2 cm below the puck's reference point closes its fingers, at the same effort, tens "
+           "of actions later, when the hand has often risen without the puck. Opening, closest, closing, effort, "
+           "reached, waiting dz and lift: medians over the episodes of each outcome (successes / failures; `-`: "
+           "none; n/a: a row from before the field). Env seeds 1000-1009 are the success tables' episodes "
+           "(lerobot-eval: that checkpoint's success on the task in its success row). The rollout runs the one "
+           "task's envs alone, so a policy that samples (ours: DDIM from noise) draws other noise than in "
+           "lerobot-eval's multi-task run and its successes can differ from that cell; a deterministic one (ACT) "
+           "matches it.",
            "", "| run | seed | task | env seeds | " + " | ".join(stages) + " | smallest opening | closest cm "
            "| closing cm | closing step | grip step | grip effort | reached step | waiting dz cm | lift cm "
            "| lerobot-eval % |", "|---" * (len(stages) + 14) + "|"]
