@@ -941,6 +941,12 @@ def _settings_key(r: dict) -> tuple:
     return tuple(sorted((k, json.dumps(v)) for k, v in (r.get("policy_settings") or {}).items()))
 
 
+def _diagnostic_not_measured(script: str) -> str:
+    """What a closed-loop diagnostic table (examples/<script>.py) says before any row exists: the command to run."""
+    return (f"Not measured yet: `python examples/{script}.py --policy_path <run>/checkpoints/last/pretrained_model "
+            f"--out examples/results/{script}.jsonl`.\n")
+
+
 def _diagnostic_runs(rows: list[dict], success_rows: list[dict]) -> list[tuple[dict, dict | None]]:
     """Each closed-loop diagnostic row with its checkpoint's success row (None if none matches): the success tables'
     episodes first, then by env seed, ours before the peers. Of rows that re-ran one checkpoint on the same episodes
@@ -978,8 +984,7 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     first stage of MetaWorld's success test each episode never reached, how close to the peg's axis the lifted nut
     came, and how far each episode's peg was from the demonstrations' pegs."""
     if not rows:
-        return ("Not measured yet: `python examples/assembly_failures.py --policy_path <run>/checkpoints/last/"
-                "pretrained_model --out examples/results/assembly_failures.jsonl`.\n")
+        return _diagnostic_not_measured("assembly_failures")
     stages = ("success", "not_lifted", "not_aligned", "not_lowered")
     out = ["MetaWorld counts assembly-v3 solved when the round nut's centre is within 2 cm of the peg's axis and "
            "below its top. Each episode (LeRobot's eval rollout) is counted in the first stage it never reached. "
@@ -1032,11 +1037,11 @@ def assembly_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
 
 def grasp_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     """Per checkpoint, task and set of env seeds, where its pick episodes lose the object
-    (examples/grasp_failures.py): the first stage each episode never reached, and the gripper's smallest opening,
-    how close the tool centre came and how high the object rose, per outcome."""
+    (examples/grasp_failures.py): the first stage each episode never reached, and per outcome the gripper's
+    smallest opening, how close the tool centre came, when and where the fingers closed, how the policy gripped,
+    how the hand waited over the object and how high the object rose."""
     if not rows:
-        return ("Not measured yet: `python examples/grasp_failures.py --policy_path <run>/checkpoints/last/"
-                "pretrained_model --out examples/results/grasp_failures.jsonl`.\n")
+        return _diagnostic_not_measured("grasp_failures")
     stages = ("success", "not_reached", "not_lifted", "not_placed")
     out = ["Each episode (LeRobot's eval rollout) is counted in the first stage it never reached: `not_reached`, the "
            "tool centre never within 2 cm of the object (the scripted experts' grasp radius); `not_lifted`, reached "
@@ -1099,8 +1104,7 @@ def reach_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
     (examples/reach_failures.py): successes, the closest distance of the failures, and the tool centre's offset
     from the goal at that step."""
     if not rows:
-        return ("Not measured yet: `python examples/reach_failures.py --policy_path <run>/checkpoints/last/"
-                "pretrained_model --out examples/results/reach_failures.jsonl`.\n")
+        return _diagnostic_not_measured("reach_failures")
     above = [r["hand_above_tcp_cm"] for r in rows if r.get("hand_above_tcp_cm") is not None]
     expert = (f"MetaWorld's scripted expert steers the observed hand (`observation.state` 0:3, the hand body, "
               f"{statistics.mean(above):.1f} cm above the tool centre) onto the goal, so its tool centre converges to "
