@@ -18,7 +18,7 @@ import re
 import shlex
 import shutil
 import statistics
-from collections import defaultdict
+from collections import Counter, defaultdict
 from datetime import datetime
 from pathlib import Path
 
@@ -1072,21 +1072,19 @@ def grasp_failure_table(rows: list[dict], success_rows: list[dict]) -> str:
            "| lerobot-eval % |", "|---" * (len(stages) + 14) + "|"]
 
     def medians(r: dict, key: str, digits: int) -> str:
+        if key not in r["episodes"][0]:
+            return "n/a"
         cells = []
         for won in (True, False):
-            if key not in r["episodes"][0]:
-                return "n/a"
             values = [e[key] for e in r["episodes"] if e["success"] == won and e[key] is not None]
             cells.append(f"{statistics.median(values):.{digits}f}" if values else "-")
         return " / ".join(cells)
 
     for r, run in _diagnostic_runs(rows, success_rows):
-        counts = defaultdict(int)
-        for e in r["episodes"]:
-            counts[e["stage"]] += 1
+        counts = Counter(e["stage"] for e in r["episodes"])
         ref = run["per_task_success"].get(r["task"]) if _success_row_episodes(r, run) else None
-        seed, env_seeds = _checkpoint_cells(r, run)[1:]
-        cells = [_checkpoint_cells(r, run)[0], seed, f"`{r['task']}`", env_seeds, *(str(counts[s]) for s in stages),
+        name, seed, env_seeds = _checkpoint_cells(r, run)
+        cells = [name, seed, f"`{r['task']}`", env_seeds, *(str(counts[s]) for s in stages),
                  medians(r, "min_opening", 2), medians(r, "closest_cm", 1), medians(r, "closing_cm", 1),
                  medians(r, "closing_step", 0), medians(r, "grip_step", 0), medians(r, "grip_effort", 2),
                  medians(r, "reached_step", 0), medians(r, "waiting_dz_cm", 1), medians(r, "lift_cm", 1),

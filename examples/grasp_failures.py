@@ -52,16 +52,17 @@ def episode_summary(tcp: np.ndarray, obj: np.ndarray, opening: np.ndarray, effor
     distance = np.linalg.norm(tcp - obj, axis=1)
     closest = int(np.argmin(distance))
     closing = int(np.argmax(opening < CLOSING_OPENING)) if (opening < CLOSING_OPENING).any() else None
+    until_closed = slice(None, None if closing is None else closing + 1)
     # The effort sets how fast the fingers close: the pick-out-of-hole expert grips at 0.1 all the way down, slow
     # enough to reach the puck before they shut.
-    gripping = effort[: None if closing is None else closing + 1]
+    gripping = effort[until_closed]
     gripping = gripping[gripping > GRIPPING_EFFORT]
     grip = int(np.argmax(effort > GRIPPING_EFFORT)) if (effort > GRIPPING_EFFORT).any() else None
     # While the slow grip closes, the expert bobs the hand up and down over the puck (its target flips between the
-    # puck and the goal as the puck rises); a hand held pressed down instead jams the fingers.
+    # puck and the goal as the puck rises); the checkpoints that held the hand lower closed their fingers later.
     near = 100 * distance < REACHED_CM
     reached = int(np.argmax(near)) if near.any() else None
-    waiting = (tcp[:, 2] - obj[:, 2])[reached: None if closing is None else closing + 1] if reached is not None else []
+    waiting = (tcp[:, 2] - obj[:, 2])[until_closed][reached:] if reached is not None else []
     lift_cm = 100 * float(obj[:, 2].max() - obj[0, 2])
     if success:
         stage = "success"
