@@ -51,8 +51,8 @@ def demos_fields(demos: Demos) -> dict:
 
 
 def row_demos(row: dict) -> Demos:
-    """The demonstrations a results row trained on (`demos_fields`)."""
-    return Demos(row.get("expert_noise", 0.0), row.get("post_success_steps", 0))
+    """The demonstrations a results row trained on (`demos_fields`; a field the row lacks keeps `Demos`' default)."""
+    return Demos(**{field: row[field] for field in Demos._fields if field in row})
 
 
 def run_folder(out: Path, tasks: str, name: str, steps: int, seed: int, demos: Demos = PLAIN) -> Path:
