@@ -89,6 +89,15 @@ class DiscreteConfig(PreTrainedConfig):
             with the denoiser at the stage-1 learning rates (`optimizer_lr`, `optimizer_lr_backbone` for a
             pretrained backbone) unless `optimizer_lr_denoiser_encoder` is set; the decoder keeps reading the
             frozen original. Costs a second encoder pass per chunk at inference.
+        finetune_decoder_on_samples: Stage 2 also fine-tunes a copy of the VQ-VAE decoder (taken at the first
+            stage-2 step, at `optimizer_lr`) on the codes the denoiser itself samples for each training frame
+            (`num_inference_steps` DDIM steps from noise, as at inference, snapped to the codebook; no gradient
+            into the denoiser), beside the chunk's own codes; inference decodes with the copy. The paper freezes
+            the decoder in stage 2, so the decoder only ever saw the encoder's codes of the demonstrated chunk,
+            while at inference it decodes the denoiser's, which differ on some chunks: this teaches it to turn
+            those into the demonstrated chunk too, reading the observation it is given. Costs the sampling and a
+            decoder pass per stage-2 step; not with `denoiser_start_step` (the stages must not overlap). Not in
+            the paper.
         denoiser_image_condition: How each camera enters the denoiser's condition vector (the paper is silent).
             `mean`: its feature map averaged over positions, one `hidden_dim` vector (what the VQ-VAE decoder's
             attention sees position by position, the denoiser sees only as an average). `flatten`: the whole
@@ -200,6 +209,7 @@ class DiscreteConfig(PreTrainedConfig):
 
     # Latent diffusion model.
     separate_denoiser_encoder: bool = False
+    finetune_decoder_on_samples: bool = False
     denoiser_image_condition: str = "mean"
     unet_down_dims: list[int] = field(default_factory=lambda: [256, 512, 1024])
     unet_kernel_size: int = 3
@@ -286,6 +296,12 @@ class DiscreteConfig(PreTrainedConfig):
             raise ValueError(
                 f"denoiser_start_step={self.denoiser_start_step} must be in [0, vqvae_steps={self.vqvae_steps}] "
                 f"and needs training_stage='both' (got {self.training_stage!r})."
+            )
+        if self.finetune_decoder_on_samples and self.denoiser_start_step is not None:
+            raise ValueError(
+                f"finetune_decoder_on_samples=True with denoiser_start_step={self.denoiser_start_step}: the "
+                "decoder's stage-2 copy is taken when stage 1 has ended, so the stages must not overlap "
+                "(denoiser_start_step=None)."
             )
         for name in ("n_latent", "latent_dim", "chunk_size", "hidden_dim", "n_encoder_layers", "n_decoder_layers"):
             if getattr(self, name) < 1:

@@ -34,7 +34,7 @@ from .language_encoder import LanguageEncoder
 from .latent_diffusion import DenoiserCondition, LatentDiffusion
 from .observation_encoder import ObservationEncoder, ObservationTokens
 from .schedulers import denoiser_start, stage_of_step, stage_trains
-from .vqvae import ActionVQVAE, VectorQuantizer, vq_loss
+from .vqvae import ActionDecoder, ActionVQVAE, VectorQuantizer, chunk_l1, vq_loss
 
 
 class DiscretePolicy(PreTrainedPolicy):
@@ -65,6 +65,9 @@ class DiscretePolicy(PreTrainedPolicy):
         )
         self.denoiser_observation_encoder = (
             ObservationEncoder(config, text_dim) if config.separate_denoiser_encoder else None
+        )
+        self.finetuned_decoder = (
+            ActionDecoder(config, config.action_feature.shape[0]) if config.finetune_decoder_on_samples else None
         )
         self.denoiser_condition = DenoiserCondition(
             config, self.observation_encoder.n_vector, self.observation_encoder.image_map_sizes()
@@ -113,6 +116,8 @@ class DiscretePolicy(PreTrainedPolicy):
         names = ["latent_diffusion", "denoiser_condition"]
         if self.denoiser_observation_encoder is not None:
             names.append("denoiser_observation_encoder")
+        if self.finetuned_decoder is not None:
+            names.append("finetuned_decoder")
         return nn.ModuleDict({name: getattr(self, name) for name in names})
 
     def _inference_stage2_modules(self) -> nn.ModuleDict:
@@ -175,6 +180,8 @@ class DiscretePolicy(PreTrainedPolicy):
                 {"params": own_rest, "stage": 2, "lr": own_lr or self.config.optimizer_lr},
                 {"params": own_backbone, "stage": 2, "lr": own_lr or backbone_lr},
             ]
+        if self.finetuned_decoder is not None:
+            groups.append({"params": list(self.finetuned_decoder.parameters()), "stage": 2})
         return [g for g in groups if g["params"]]
 
     # Encoders -------------------------------------------------------------------------------------------------
@@ -248,30 +255,54 @@ class DiscretePolicy(PreTrainedPolicy):
             with torch.no_grad():
                 quantized = self.vqvae.quantize_chunk(actions, state)
         if self.denoiser_trains:
-            diffusion_loss = self._denoiser_loss(batch, text, obs, quantized.z_q.detach())
+            diffusion_loss, cond = self._denoiser_loss(batch, text, obs, quantized.z_q.detach())
             loss = diffusion_loss if loss is None else loss + diffusion_loss
             logs["diffusion_loss"] = diffusion_loss.item()
+            if self.finetuned_decoder is not None:
+                decoder_loss, sampled_l1 = self._finetuned_decoder_loss(batch, text, cond.detach(), quantized.z_q)
+                loss = loss + decoder_loss
+                logs.update({"finetuned_decoder_l1": decoder_loss.item(), "sampled_codes_l1": sampled_l1.item()})
         perplexity, codes_in_use = VectorQuantizer.usage(quantized.indices, self.config.codebook_size)
         logs.update({"stage": stage, "codebook_perplexity": perplexity, "codes_in_use": codes_in_use})
         return loss, logs
 
     def _denoiser_loss(
         self, batch: dict[str, Tensor], text: Tensor | None, obs: ObservationTokens | None, z_q: Tensor
-    ) -> Tensor:
-        """The latent diffusion loss on the chunk's codes `z_q` (B, n_latent, latent_dim). `obs` is this step's
-        stage-1 encoder output when stage 1 trains too (overlapping stages), else None."""
+    ) -> tuple[Tensor, Tensor]:
+        """The latent diffusion loss on the chunk's codes `z_q` (B, n_latent, latent_dim), and the denoiser's
+        condition (B, cond_dim). `obs` is this step's stage-1 encoder output when stage 1 trains too (overlapping
+        stages), else None."""
         own_encoder = self.denoiser_observation_encoder
-        if own_encoder is not None and int(self.optim_step) == self._denoiser_first_step():
-            # The denoiser's encoder starts from what stage 1 learned instead of from scratch, which on a short
-            # budget leaves it too few steps to learn to see.
-            own_encoder.load_state_dict(self.observation_encoder.state_dict())
+        if int(self.optim_step) == self._denoiser_first_step():
+            # Stage 2's copies start from what stage 1 learned instead of from scratch, which on a short budget
+            # leaves the encoder too few steps to learn to see.
+            if own_encoder is not None:
+                own_encoder.load_state_dict(self.observation_encoder.state_dict())
+            if self.finetuned_decoder is not None:
+                self.finetuned_decoder.load_state_dict(self.vqvae.decoder.state_dict())
         if own_encoder is not None:
             obs = own_encoder(batch, text)
         elif obs is None:
             with torch.no_grad():
                 obs = self.observation_encoder(batch, text)
         # Overlapping stages: `obs` keeps its graph, so the denoising loss trains the stage-1 encoder too.
-        return self.latent_diffusion.loss(z_q, self.denoiser_condition(obs))
+        cond = self.denoiser_condition(obs)
+        return self.latent_diffusion.loss(z_q, cond), cond
+
+    def _finetuned_decoder_loss(
+        self, batch: dict[str, Tensor], text: Tensor | None, cond: Tensor, z_q: Tensor
+    ) -> tuple[Tensor, Tensor]:
+        """The stage-2 decoder copy's L1 on the demonstrated chunk, decoded from the codes the denoiser samples
+        under `cond` (B, cond_dim) and from the chunk's own codes `z_q` (B, n_latent, latent_dim), averaged; and
+        the sampled codes' part alone (the policy's own L1 on this batch)."""
+        with torch.no_grad():
+            tokens = self.observation_encoder(batch, text).tokens
+            z_e = self.vqvae.quantizer.snap(self.latent_diffusion.sample(cond))
+        b = z_q.shape[0]
+        actions_hat = self.finetuned_decoder(torch.cat([z_e, z_q.detach()]), torch.cat([tokens, tokens]))
+        actions, is_pad = batch[ACTION], batch.get("action_is_pad")
+        sampled = chunk_l1(actions_hat[:b], actions, is_pad)
+        return (sampled + chunk_l1(actions_hat[b:], actions, is_pad)) / 2, sampled
 
     # Inference ------------------------------------------------------------------------------------------------
 
@@ -292,10 +323,12 @@ class DiscretePolicy(PreTrainedPolicy):
         self._check_instructions(batch.get("task"))
         text = self._text_embedding(batch)
         obs, cond = self._encode_observation(batch, text)
-        z_h = self._inference_stage2_modules()["latent_diffusion"].sample(cond, noise)
+        stage2 = self._inference_stage2_modules()
+        z_h = stage2["latent_diffusion"].sample(cond, noise)
         z_e = self.vqvae.quantizer.snap(z_h)
+        decoder = stage2["finetuned_decoder"] if "finetuned_decoder" in stage2 else self.vqvae.decoder
         # float32 also under mixed precision: the unnormalizer and the env expect it (numpy has no bf16).
-        return self.vqvae.decoder(z_e, obs.tokens).float()
+        return decoder(z_e, obs.tokens).float()
 
     def _check_instructions(self, tasks: list[str] | str | None) -> None:
         """Reports (config.unseen_instruction = warn, once each) or refuses instructions absent from training."""

@@ -227,10 +227,14 @@ def vq_loss(
 
     Returns (total loss, reconstruction L1).
     """
-    l1 = (actions_hat - actions).abs()
-    if action_is_pad is not None:
-        valid = (~action_is_pad).unsqueeze(-1).to(l1.dtype)
-        l1 = (l1 * valid).sum() / (valid.sum() * l1.shape[-1]).clamp(min=1.0)
-    else:
-        l1 = l1.mean()
+    l1 = chunk_l1(actions_hat, actions, action_is_pad)
     return l1 + beta * quantized.codebook_loss + beta * quantized.commitment_loss, l1
+
+
+def chunk_l1(actions_hat: Tensor, actions: Tensor, action_is_pad: Tensor | None) -> Tensor:
+    """Mean |â − a| over the chunk's real (non-padded) steps: (B, h, action_dim) twice, (B, h) -> scalar."""
+    l1 = (actions_hat - actions).abs()
+    if action_is_pad is None:
+        return l1.mean()
+    valid = (~action_is_pad).unsqueeze(-1).to(l1.dtype)
+    return (l1 * valid).sum() / (valid.sum() * l1.shape[-1]).clamp(min=1.0)

@@ -125,6 +125,41 @@ def test_separate_denoiser_encoder_starts_as_the_stage_1_encoder_and_trains_in_s
     assert same(frozen, snapshot(policy.observation_encoder)) and same(read[2][0], frozen)  # decoder's stays frozen
 
 
+def test_finetuned_decoder_starts_as_the_stage_1_decoder_trains_on_sampled_codes_and_decodes_at_inference(
+    text_encoder_path, monkeypatch
+):
+    cfg = make_tiny_config(text_encoder_path, ["observation.image"], vqvae_steps=2, finetune_decoder_on_samples=True)
+    policy = DiscretePolicy(cfg)
+    copy = policy.finetuned_decoder
+    groups = [g for g in policy.get_optim_params() if any(p is q for p in copy.parameters() for q in g["params"])]
+    assert [g["stage"] for g in groups] == [2]
+    batch = make_batch(cfg, text_encoder_path)
+    sampled = []
+    real_sample = policy.latent_diffusion.sample
+    monkeypatch.setattr(policy.latent_diffusion, "sample", lambda *a, **k: sampled.append(1) or real_sample(*a, **k))
+    read = []  # read[i]: (stage-1 decoder, copy) as step i's loss saw them
+    logs = _train_steps(policy, batch, 4, after_forward=lambda: read.append((_snapshot(policy.vqvae.decoder),
+                                                                            _snapshot(copy))))
+    assert len(sampled) == 2  # the denoiser samples codes at each stage-2 step only
+    assert "sampled_codes_l1" not in logs[1] and logs[2]["sampled_codes_l1"] > 0
+    frozen = _snapshot(policy.vqvae.decoder)
+    assert not _same(read[0][0], frozen) and _same(read[2][0], frozen)  # stage 1 trains the original, then frozen
+    assert _same(read[2][1], frozen)  # the first stage-2 step reads a copy of the trained original
+    assert not _same(read[3][1], read[2][1])  # fine-tuned, never re-copied
+    policy.eval()
+    z = torch.randn(3, cfg.n_latent, cfg.latent_dim)
+    decoded = []
+    monkeypatch.setattr(copy, "forward", lambda z_e, tokens: decoded.append(z_e) or torch.zeros(3, cfg.chunk_size, 4))
+    assert torch.equal(policy.predict_action_chunk(batch, noise=z), torch.zeros(3, cfg.chunk_size, 4))
+    assert len(decoded) == 1  # inference decodes with the fine-tuned copy, not the stage-1 decoder
+
+
+def test_finetuned_decoder_refuses_overlapping_stages(text_encoder_path):
+    with pytest.raises(ValueError, match="finetune_decoder_on_samples=True with denoiser_start_step=1"):
+        make_tiny_config(text_encoder_path, ["observation.image"], vqvae_steps=2, finetune_decoder_on_samples=True,
+                         denoiser_start_step=1)
+
+
 def _snapshot(m: torch.nn.Module) -> dict:
     return {k: v.clone() for k, v in m.state_dict().items()}
 
