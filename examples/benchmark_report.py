@@ -76,6 +76,10 @@ PEER_NOTES = {
                                                   "e.g. assembly-v3's nut on its peg?)",
     "discrete:x0_s1half_sep_lr1e3_trail2_nl1": "as `discrete:x0_s1half_sep_lr1e3_trail2` + `--policy.n_latent=1` "
                                                "(one code per chunk: Tier V's `_nl1`, on state)",
+    "discrete:x0_s1half_sep_lr1e3_trail2_ftdec": "as `discrete:x0_s1half_sep_lr1e3_trail2` + "
+                                                 "`--policy.finetune_decoder_on_samples=true` (stage 2 fine-tunes a "
+                                                 "copy of the decoder on the codes the denoiser samples, as "
+                                                 "inference gives it them; the paper freezes the decoder)",
     "discrete:x0_s1twothirds_flat_sep_lr1e3": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.optimizer_lr=1e-3` "
                                               "(stage 1 and the copied encoder at the denoiser's rate, not 3e-4: "
                                               "Tier S's headline change, on cameras)",
@@ -183,6 +187,7 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1half_sep_lr1e3_trail2": "discrete:x0_s1half_sep_lr1e3",
                  "discrete:x0_s1half_sep_lr1e3_trail2_cb1024": "discrete:x0_s1half_sep_lr1e3_trail2",
                  "discrete:x0_s1half_sep_lr1e3_trail2_nl1": "discrete:x0_s1half_sep_lr1e3_trail2",
+                 "discrete:x0_s1half_sep_lr1e3_trail2_ftdec": "discrete:x0_s1half_sep_lr1e3_trail2",
                  "discrete:x0_s1twothirds_flat_sep_enclr": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_enclr1e4": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_s1cos": "discrete:x0_s1twothirds_flat_sep",

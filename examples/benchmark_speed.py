@@ -194,7 +194,7 @@ def discrete_breakdown(policy, pre, calls: int = 3) -> dict:
             t3 = time.perf_counter()
             z_e = policy.vqvae.quantizer.snap(z_h)
             t4 = time.perf_counter()
-            policy.vqvae.decoder(z_e, obs.tokens)
+            policy.inference_decoder(z_e, obs.tokens)
             t5 = time.perf_counter()
         for name, dt in [("text encoder (cached)", t1 - t0), ("observation encoder", t2 - t1),
                          ("DDIM denoising", t3 - t2), ("snap to codes", t4 - t3), ("VQ-VAE decoder", t5 - t4)]:

@@ -108,7 +108,7 @@ def main() -> None:
             recon, recon_dims = chunk_l1(stage1.actions_hat, actions, is_pad)
             step_change = chunk_step_change(actions, is_pad)
             z_h = policy._inference_stage2_modules()["latent_diffusion"].sample(cond)
-            decoded = policy.vqvae.decoder(policy.vqvae.quantizer.snap(z_h), obs.tokens)
+            decoded = policy.inference_decoder(policy.vqvae.quantizer.snap(z_h), obs.tokens)
             full, _ = chunk_l1(decoded, actions, is_pad)
             agree = (policy.vqvae.quantizer.nearest_code(z_h) == stage1.quantized.indices).float().mean(1)
             episodes = batch["episode_index"].tolist()

@@ -100,7 +100,7 @@ def main() -> None:
                 with torch.no_grad():
                     z_h = model.sample(cond[test_idx])
                     snapped = policy.vqvae.quantizer.nearest_code(z_h)
-                    pred = policy.vqvae.decoder(policy.vqvae.quantizer.snap(z_h), tokens[test_idx])
+                    pred = policy.inference_decoder(policy.vqvae.quantizer.snap(z_h), tokens[test_idx])
                     # Fit against generalization: the same measure on frames it trained on.
                     fit = policy.vqvae.quantizer.nearest_code(model.sample(cond[fit_idx])) == codes[fit_idx]
                 agreement = (snapped == codes[test_idx]).float().mean().item()

@@ -126,6 +126,13 @@ class DiscretePolicy(PreTrainedPolicy):
             return self.denoiser_ema.module
         return self._stage2_modules()
 
+    @property
+    def inference_decoder(self) -> nn.Module:
+        """The decoder inference turns snapped codes into actions with: the stage-2 fine-tuned copy
+        (`finetune_decoder_on_samples`, its EMA where there is one), else the VQ-VAE's own."""
+        stage2 = self._inference_stage2_modules()
+        return stage2["finetuned_decoder"] if "finetuned_decoder" in stage2 else self.vqvae.decoder
+
     def train(self, mode: bool = True) -> DiscretePolicy:
         super().train(mode)
         if mode and self.stage == 2:
@@ -323,12 +330,10 @@ class DiscretePolicy(PreTrainedPolicy):
         self._check_instructions(batch.get("task"))
         text = self._text_embedding(batch)
         obs, cond = self._encode_observation(batch, text)
-        stage2 = self._inference_stage2_modules()
-        z_h = stage2["latent_diffusion"].sample(cond, noise)
+        z_h = self._inference_stage2_modules()["latent_diffusion"].sample(cond, noise)
         z_e = self.vqvae.quantizer.snap(z_h)
-        decoder = stage2["finetuned_decoder"] if "finetuned_decoder" in stage2 else self.vqvae.decoder
         # float32 also under mixed precision: the unnormalizer and the env expect it (numpy has no bf16).
-        return decoder(z_e, obs.tokens).float()
+        return self.inference_decoder(z_e, obs.tokens).float()
 
     def _check_instructions(self, tasks: list[str] | str | None) -> None:
         """Reports (config.unseen_instruction = warn, once each) or refuses instructions absent from training."""

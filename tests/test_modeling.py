@@ -126,7 +126,7 @@ def test_separate_denoiser_encoder_starts_as_the_stage_1_encoder_and_trains_in_s
 
 
 def test_finetuned_decoder_starts_as_the_stage_1_decoder_trains_on_sampled_codes_and_decodes_at_inference(
-    text_encoder_path, monkeypatch
+    text_encoder_path, monkeypatch, tmp_path
 ):
     cfg = make_tiny_config(text_encoder_path, ["observation.image"], vqvae_steps=2, finetune_decoder_on_samples=True)
     policy = DiscretePolicy(cfg)
@@ -147,7 +147,11 @@ def test_finetuned_decoder_starts_as_the_stage_1_decoder_trains_on_sampled_codes
     assert _same(read[2][1], frozen)  # the first stage-2 step reads a copy of the trained original
     assert not _same(read[3][1], read[2][1])  # fine-tuned, never re-copied
     policy.eval()
+    assert policy.inference_decoder is copy
     z = torch.randn(3, cfg.n_latent, cfg.latent_dim)
+    policy.save_pretrained(tmp_path)
+    loaded = DiscretePolicy.from_pretrained(tmp_path).eval()
+    assert torch.equal(loaded.predict_action_chunk(batch, noise=z), policy.predict_action_chunk(batch, noise=z))
     decoded = []
     monkeypatch.setattr(copy, "forward", lambda z_e, tokens: decoded.append(z_e) or torch.zeros(3, cfg.chunk_size, 4))
     assert torch.equal(policy.predict_action_chunk(batch, noise=z), torch.zeros(3, cfg.chunk_size, 4))
