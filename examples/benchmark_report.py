@@ -80,6 +80,9 @@ PEER_NOTES = {
                                                  "`--policy.finetune_decoder_on_samples=true` (stage 2 fine-tunes a "
                                                  "copy of the decoder on the codes the denoiser samples, as "
                                                  "inference gives it them; the paper freezes the decoder)",
+    "discrete:x0_s1twothirds_flat_sep_nl1_ftdec": "as `discrete:x0_s1twothirds_flat_sep_nl1` + "
+                                                  "`--policy.finetune_decoder_on_samples=true` (Tier S's `_ftdec`, "
+                                                  "on cameras)",
     "discrete:x0_s1twothirds_flat_sep_lr1e3": "as `discrete:x0_s1twothirds_flat_sep` + `--policy.optimizer_lr=1e-3` "
                                               "(stage 1 and the copied encoder at the denoiser's rate, not 3e-4: "
                                               "Tier S's headline change, on cameras)",
@@ -200,6 +203,7 @@ VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
                  "discrete:x0_s1twothirds_flat_sep_nl1": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_nl2": "discrete:x0_s1twothirds_flat_sep",
                  "discrete:x0_s1twothirds_flat_sep_nl1_cb64": "discrete:x0_s1twothirds_flat_sep_nl1",
+                 "discrete:x0_s1twothirds_flat_sep_nl1_ftdec": "discrete:x0_s1twothirds_flat_sep_nl1",
                  "discrete:x0_s1twothirds_flat_sep_nl1_cb32": "discrete:x0_s1twothirds_flat_sep_nl1_cb64",
                  "discrete:x0_s1all_flat_joint500": "discrete:x0_s1twothirds_flat",
                  "discrete:x0_s1all_flat_sep_nl1_joint1000": "discrete:x0_s1twothirds_flat_sep_nl1"}

@@ -76,18 +76,19 @@ def test_a_run_whose_stage_2_never_starts_is_refused_before_training(tmp_path, d
 
 
 def test_train_both_stages_then_resume_matches_uninterrupted_run(tmp_path, dataset, text_encoder_path):
-    # With the stage-2 EMA on, which must resume too.
+    # With the stage-2 EMA and the decoder's stage-2 copy on, which must resume too.
     ref_log = train(tmp_path / "ref", dataset, text_encoder_path, steps=6, vqvae_steps=3,
-                    extra=["--policy.denoiser_ema=true"])
+                    extra=["--policy.denoiser_ema=true", "--policy.finetune_decoder_on_samples=true"])
     ref = step_losses(ref_log)
     assert sorted(ref) == [1, 2, 3, 4, 5, 6]
     assert re.search(r"step:3 .*stage:1\.000", ref_log) and re.search(r"step:4 .*stage:2\.000", ref_log)
     for key in ("l1_loss", "codebook_loss", "commitment_loss", "codebook_perplexity", "codes_in_use",
-                "diffusion_loss"):
+                "diffusion_loss", "sampled_codes_l1"):
         assert f"{key}:" in ref_log
     final_ref = load_file(tmp_path / "ref/checkpoints/000006/pretrained_model/model.safetensors")
     assert int(final_ref["denoiser_ema.n_averaged"]) == 3
     assert any(k.startswith("denoiser_ema.module.latent_diffusion.") for k in final_ref)
+    assert any(k.startswith("denoiser_ema.module.finetuned_decoder.") for k in final_ref)
 
     # A run killed after the step-2 checkpoint (stage 1) and one killed after step 4 (stage 2) resume exactly.
     for killed_after in ("000002", "000004"):
