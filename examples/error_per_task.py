@@ -2,8 +2,9 @@
 training dataset it measures, per task, the L1 (normalized action units, padding excluded) of
 - stage 1 alone: the VQ-VAE reconstructing the demonstrated chunk from its own codes (`recon_l1`, and per action
   dimension), the floor of everything the policy can do;
-- the whole policy: DDIM-sampled latents snapped to codes and decoded (`policy_l1`), and how often the snapped codes
-  equal the VQ-VAE encoder's codes of the demonstrated chunk (`code_agreement`);
+- the whole policy: DDIM-sampled latents snapped to codes and decoded by `policy.inference_decoder` (`policy_l1`;
+  with `finetune_decoder_on_samples` the decoder's stage-2 copy, which can beat stage 1's own), and how often the
+  snapped codes equal the VQ-VAE encoder's codes of the demonstrated chunk (`code_agreement`);
 and of the demonstrations themselves, how far the demonstrated action moves from one step to the next
 (`demo_step_change_per_dim`, mean |a_t+1 - a_t| in the same units): an expert that switches abruptly (MetaWorld's
 pick-out-of-hole expert hops its hand up and down on a 1 cm threshold) gives chunks whose switch times the latent
