@@ -95,9 +95,10 @@ class DiscreteConfig(PreTrainedConfig):
             into the denoiser), beside the chunk's own codes; inference decodes with the copy. The paper freezes
             the decoder in stage 2, so the decoder only ever saw the encoder's codes of the demonstrated chunk,
             while at inference it decodes the denoiser's, which differ on some chunks: this teaches it to turn
-            those into the demonstrated chunk too, reading the observation it is given. Costs the sampling and a
-            decoder pass per stage-2 step; not with `denoiser_start_step` (the stages must not overlap). Not in
-            the paper.
+            those into the demonstrated chunk too, reading the observation it is given. Each stage-2 step also
+            samples and runs the decoder forward and backward on twice the batch (BENCHMARKS.md: the `_ftdec`
+            rows' training time); inference costs the same. Not with `denoiser_start_step` (the stages must not
+            overlap). Not in the paper.
         denoiser_image_condition: How each camera enters the denoiser's condition vector (the paper is silent).
             `mean`: its feature map averaged over positions, one `hidden_dim` vector (what the VQ-VAE decoder's
             attention sees position by position, the denoiser sees only as an average). `flatten`: the whole
