@@ -849,9 +849,10 @@ def error_table(rows: list[dict], success_rows: list[dict]) -> str:
     groups, unscored = _error_rows_by_run(rows, success_rows)
     out = ["Each run's training frames (every n-th), L1 in normalized action units over the chunk's real steps: "
            "stage-1 L1 = the VQ-VAE reconstructing the demonstrated chunk from its own codes (per action dimension, "
-           "named as the dataset names them), the floor of what the policy can do with the stage-1 decoder; policy L1 = "
-           "DDIM-sampled latents snapped to codes and decoded as inference decodes them (an `_ftdec` checkpoint with "
-           "the decoder's stage-2 copy, so its policy L1 can fall below its stage-1 L1); codes equal = how often the snapped codes are the encoder's codes of the demonstration; "
+           "named as the dataset names them), the floor of what the policy can do with the stage-1 decoder; "
+           "policy L1 = DDIM-sampled latents snapped to codes and decoded as inference decodes them (an `_ftdec` "
+           "checkpoint with the decoder's stage-2 copy, so its policy L1 can fall below its stage-1 L1); codes "
+           "equal = how often the snapped codes are the encoder's codes of the demonstration; "
            "demo step change = how far the demonstrated action moves per step (mean |a_t+1 - a_t|, same units; "
            "abrupt experts give chunks whose switch times the codes must carry). "
            "Success: the same runs' rows in the success tables. Tasks in order of stage-1 L1, worst first.", ""]

@@ -9,8 +9,8 @@ at the end (`final_cm`).
 `metaworld_demos` stops recording at an episode's first successful step (unless `--post_success_steps`), so every
 recorded frame of a plain reach-v3 demonstration has the tool centre more than 5 cm from the goal. MetaWorld's
 scripted reach expert moves the hand as the observation gives it (`observation.state` 0:3, the hand body) onto the
-goal, not the tool centre; each row
-records how far the hand body sits above the tool centre (`hand_above_tcp_cm`, at the first episode's reset).
+goal, not the tool centre; each row records how far the hand body sits above the tool centre (`hand_above_tcp_cm`,
+at the first episode's reset).
 
     python examples/reach_failures.py --policy_path <run>/checkpoints/last/pretrained_model \\
         [--n_episodes 10 --seed 1000 --episode_length 200] [--policy_setting KEY=VALUE ...] \\

@@ -261,32 +261,37 @@ class DiscretePolicy(PreTrainedPolicy):
                 )
             with torch.no_grad():
                 quantized = self.vqvae.quantize_chunk(actions, state)
+                if self.finetuned_decoder is not None:  # the frozen tokens the decoder's copy reads
+                    obs = self.observation_encoder(batch, text)
         if self.denoiser_trains:
+            if int(self.optim_step) == self._denoiser_first_step():
+                self._start_stage2_copies()
             diffusion_loss, cond = self._denoiser_loss(batch, text, obs, quantized.z_q.detach())
             loss = diffusion_loss if loss is None else loss + diffusion_loss
             logs["diffusion_loss"] = diffusion_loss.item()
             if self.finetuned_decoder is not None:
-                decoder_loss, sampled_l1 = self._finetuned_decoder_loss(batch, text, cond.detach(), quantized.z_q)
+                decoder_loss, sampled_l1 = self._finetuned_decoder_loss(batch, obs.tokens, cond.detach(), quantized.z_q)
                 loss = loss + decoder_loss
                 logs.update({"finetuned_decoder_l1": decoder_loss.item(), "sampled_codes_l1": sampled_l1.item()})
         perplexity, codes_in_use = VectorQuantizer.usage(quantized.indices, self.config.codebook_size)
         logs.update({"stage": stage, "codebook_perplexity": perplexity, "codes_in_use": codes_in_use})
         return loss, logs
 
+    def _start_stage2_copies(self) -> None:
+        """Stage 2's copies of stage-1 modules start from what stage 1 learned instead of from scratch, which on a
+        short budget leaves the encoder too few steps to learn to see."""
+        if self.denoiser_observation_encoder is not None:
+            self.denoiser_observation_encoder.load_state_dict(self.observation_encoder.state_dict())
+        if self.finetuned_decoder is not None:
+            self.finetuned_decoder.load_state_dict(self.vqvae.decoder.state_dict())
+
     def _denoiser_loss(
         self, batch: dict[str, Tensor], text: Tensor | None, obs: ObservationTokens | None, z_q: Tensor
     ) -> tuple[Tensor, Tensor]:
         """The latent diffusion loss on the chunk's codes `z_q` (B, n_latent, latent_dim), and the denoiser's
-        condition (B, cond_dim). `obs` is this step's stage-1 encoder output when stage 1 trains too (overlapping
-        stages), else None."""
+        condition (B, cond_dim). `obs` is this step's stage-1 encoder output where already computed (with its
+        graph when stage 1 trains too, overlapping stages), else None."""
         own_encoder = self.denoiser_observation_encoder
-        if int(self.optim_step) == self._denoiser_first_step():
-            # Stage 2's copies start from what stage 1 learned instead of from scratch, which on a short budget
-            # leaves the encoder too few steps to learn to see.
-            if own_encoder is not None:
-                own_encoder.load_state_dict(self.observation_encoder.state_dict())
-            if self.finetuned_decoder is not None:
-                self.finetuned_decoder.load_state_dict(self.vqvae.decoder.state_dict())
         if own_encoder is not None:
             obs = own_encoder(batch, text)
         elif obs is None:
@@ -297,13 +302,13 @@ class DiscretePolicy(PreTrainedPolicy):
         return self.latent_diffusion.loss(z_q, cond), cond
 
     def _finetuned_decoder_loss(
-        self, batch: dict[str, Tensor], text: Tensor | None, cond: Tensor, z_q: Tensor
+        self, batch: dict[str, Tensor], tokens: Tensor, cond: Tensor, z_q: Tensor
     ) -> tuple[Tensor, Tensor]:
-        """The stage-2 decoder copy's L1 on the demonstrated chunk, decoded from the codes the denoiser samples
-        under `cond` (B, cond_dim) and from the chunk's own codes `z_q` (B, n_latent, latent_dim), averaged; and
-        the sampled codes' part alone (the policy's own L1 on this batch)."""
+        """The stage-2 decoder copy's L1 on the demonstrated chunk, decoded with the frozen stage-1 observation
+        tokens (B, n_obs_tokens, hidden_dim) from the codes the denoiser samples under `cond` (B, cond_dim) and
+        from the chunk's own codes `z_q` (B, n_latent, latent_dim), averaged; and the sampled codes' part alone
+        (the policy's own L1 on this batch)."""
         with torch.no_grad():
-            tokens = self.observation_encoder(batch, text).tokens
             z_e = self.vqvae.quantizer.snap(self.latent_diffusion.sample(cond))
         b = z_q.shape[0]
         actions_hat = self.finetuned_decoder(torch.cat([z_e, z_q.detach()]), torch.cat([tokens, tokens]))
