@@ -40,9 +40,12 @@ from provenance import checkpoint_written, utc_stamp
 from stage2_probe import load_run
 
 
-def chunk_l1(pred: torch.Tensor, target: torch.Tensor, is_pad: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def chunk_l1_per_sample(
+    pred: torch.Tensor, target: torch.Tensor, is_pad: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Mean |pred - target| over each chunk's real (unpadded) steps: per sample (B,) and per sample and action
-    dimension (B, action_dim). pred, target: (B, chunk_size, action_dim); is_pad: (B, chunk_size) bool."""
+    dimension (B, action_dim). pred, target: (B, chunk_size, action_dim); is_pad: (B, chunk_size) bool. (The
+    library's `vqvae.chunk_l1` is the training loss: one scalar pooled over the batch.)"""
     keep = (~is_pad).float().unsqueeze(-1)
     per_dim = ((pred - target).abs() * keep).sum(1) / keep.sum(1).clamp(min=1)
     return per_dim.mean(1), per_dim
@@ -106,18 +109,22 @@ def main() -> None:
             obs, cond = policy._encode_observation(batch, policy._text_embedding(batch))
             actions, is_pad = batch["action"], batch["action_is_pad"]
             stage1 = policy.vqvae(actions, batch.get("observation.state"), obs.tokens)
-            recon, recon_dims = chunk_l1(stage1.actions_hat, actions, is_pad)
+            recon, recon_dims = chunk_l1_per_sample(stage1.actions_hat, actions, is_pad)
             step_change = chunk_step_change(actions, is_pad)
             z_h = policy._inference_stage2_modules()["latent_diffusion"].sample(cond)
             decoded = policy.inference_decoder(policy.vqvae.quantizer.snap(z_h), obs.tokens)
-            full, _ = chunk_l1(decoded, actions, is_pad)
+            full, _ = chunk_l1_per_sample(decoded, actions, is_pad)
             agree = (policy.vqvae.quantizer.nearest_code(z_h) == stage1.quantized.indices).float().mean(1)
             episodes = batch["episode_index"].tolist()
             frame_tasks = [tasks[episode // args.episodes] for episode in episodes]
             partners = same_task_partners(frame_tasks, episodes, partner_rng)
             swapped = [j if j is not None else k for k, j in enumerate(partners)]
-            other_frame, _ = chunk_l1(policy.vqvae.decoder(stage1.quantized.z_q, obs.tokens[swapped]), actions, is_pad)
-            other_codes, _ = chunk_l1(policy.vqvae.decoder(stage1.quantized.z_q[swapped], obs.tokens), actions, is_pad)
+            other_frame, _ = chunk_l1_per_sample(
+                policy.vqvae.decoder(stage1.quantized.z_q, obs.tokens[swapped]), actions, is_pad
+            )
+            other_codes, _ = chunk_l1_per_sample(
+                policy.vqvae.decoder(stage1.quantized.z_q[swapped], obs.tokens), actions, is_pad
+            )
             for k, (instruction, task) in enumerate(zip(batch["task"], frame_tasks)):
                 if instruction != TASK_DESCRIPTIONS[task]:
                     raise ValueError(f"episode {episodes[k]} of {args.dataset_root} is {instruction!r}, but the "

@@ -151,14 +151,14 @@ def test_the_harness_counts_the_lerobot_runs_that_share_the_cpu(tmp_path):
     assert seconds >= 1.5 and most >= 1
 
 
-def test_chunk_l1_leaves_the_padded_steps_out():
+def test_chunk_l1_per_sample_leaves_the_padded_steps_out():
     import torch
-    from error_per_task import chunk_l1
+    from error_per_task import chunk_l1_per_sample
 
     target = torch.zeros(2, 4, 2)
     pred = torch.tensor([[[1.0, 3.0]] * 4, [[2.0, 2.0]] * 2 + [[100.0, 100.0]] * 2])
     is_pad = torch.tensor([[False] * 4, [False, False, True, True]])
-    per_sample, per_dim = chunk_l1(pred, target, is_pad)
+    per_sample, per_dim = chunk_l1_per_sample(pred, target, is_pad)
     assert per_sample.tolist() == [2.0, 2.0] and per_dim.tolist() == [[1.0, 3.0], [2.0, 2.0]]
 
 
