@@ -156,26 +156,33 @@ TIER_V_NOTES = {
 }
 README_START, README_END = "<!-- benchmarks:start -->", "<!-- benchmarks:end -->"
 ABLATION_PREFIX, ABLATION_BASE = "discrete:ablation_", "discrete:x0"
-# Ours in the headline table, per tier (the nested-set tables and plot are Tier S): the variant with the best record
-# on that tier in the variant table (not ahead of its base on every set; a variant that is only level with it on the
-# same seeds, like Tier V's `_enclr1e4` and `_cb128` (47.0 over 3 seeds, 42.6 over 5 like its base), does not replace
-# it). Tier S: half of the short CPU budgets in stage 1, the denoiser's own copy of the stage-1 encoder and stage-1
-# learning rate 1e-3 (ahead of 3e-4 on every Tier S set both ran on, as ACT was re-tuned to its best of 1e-5..1e-3; on
-# Tier V's cameras 1e-3 was behind), sampled with 2 DDIM steps from the last training timestep (`_trail2`, inference
-# only: on 3 seeds of all 11 Tier S pairs it meets the target on 8 where its base, trained with the same flags and
-# sampled with 10 leading steps, meets it on 4; on Tier V's cameras it was 2.6 points behind its base, within the
-# seeds' spread); Tier V: the same copy, two thirds in stage 1, the cameras' whole feature maps, one latent token per
-# chunk (`_nl1`: over `_flat_sep`, +9.4 at 1500 steps on 5 seeds each, beyond two standard errors, and +2.0 at 3000 on
-# 3 seeds each, within the spread; two tokens were level with 8, and on Tier S's state one token was level with 8). 64
-# codes instead of 256 (`_nl1_cb64`) are level with `_nl1` (+1.4 on the same 5 seeds at 1500, +0.7 on 3 at 3000; on
-# its first 3 seeds it had led by +4.3), and 32 were behind 64, within the spread. Each was picked on the same
-# evaluation episodes it is reported on (no held-out selection), so its margin leans high. The ablations and variants
-# stay measured against `ABLATION_BASE` or their `VARIANT_BASES`.
-HEADLINE = {"S": "discrete:x0_s1half_sep_lr1e3_trail2", "V": "discrete:x0_s1twothirds_flat_sep_nl1"}
+# Ours in the headline table, per tier (the nested-set tables and plot are Tier S): the variant with the best record on
+# that tier in the variant table (not ahead of its base on every set; a variant that is only level with it on the same
+# seeds, like Tier V's `_enclr1e4` and `_cb128` (47.0 over 3 seeds, 42.6 over 5 like its base), does not replace it).
+# Tier S: half of the short CPU budgets in stage 1, the denoiser's own copy of the stage-1 encoder and stage-1 learning
+# rate 1e-3 (ahead of 3e-4 on every Tier S set both ran on, as ACT was re-tuned to its best of 1e-5..1e-3; on Tier V's
+# cameras 1e-3 was behind), sampled with 2 DDIM steps from the last training timestep (`_trail2`, inference only: on 3
+# seeds of all 11 Tier S pairs it meets the target on 8 where its base, trained with the same flags and sampled with 10
+# leading steps, meets it on 4; on Tier V's cameras it was 2.6 points behind its base, within the seeds' spread), with
+# stage 2 also fine-tuning a copy of the decoder on the codes the denoiser samples (`_ftdec`: on 3 or more seeds of all
+# 11 Tier S pairs it meets the target on 10 where `_trail2` meets it on 8; ahead of `_trail2` on 10, beyond two standard
+# errors on 6, and behind on `reach-v3,push-v3` at 800 steps, -10.0 within the spread; it is not inference only, so the
+# horizon tables show `_trail2`'s checkpoints, see `EARLIER_HEADLINES`); Tier V: the same copy, two thirds in stage 1,
+# the cameras' whole feature maps, one latent token per chunk (`_nl1`: over `_flat_sep`, +9.4 at 1500 steps on 5 seeds
+# each, beyond two standard errors, and +2.0 at 3000 on 3 seeds each, within the spread; two tokens were level with 8,
+# and on Tier S's state one token was level with 8). 64 codes instead of 256 (`_nl1_cb64`) are level with `_nl1` (+1.4
+# on the same 5 seeds at 1500, +0.7 on 3 at 3000; on its first 3 seeds it had led by +4.3), and 32 were behind 64,
+# within the spread. Each was picked on the same evaluation episodes it is reported on (no held-out selection), so its
+# margin leans high. The ablations and variants stay measured against `ABLATION_BASE` or their `VARIANT_BASES`.
+HEADLINE = {"S": "discrete:x0_s1half_sep_lr1e3_trail2_ftdec", "V": "discrete:x0_s1twothirds_flat_sep_nl1"}
 # Variants that change only inference flags, and the policy whose training flags they share: where only that one's
 # checkpoints were measured at other settings, its rows stand for the variant's training.
 INFERENCE_ONLY_OF = {"discrete:x0_s1half_sep_lr1e3_trail2": "discrete:x0_s1half_sep_lr1e3",
                      "discrete:x0_s1twothirds_flat_sep_trail2": "discrete:x0_s1twothirds_flat_sep"}
+# Headlines a tier had before its present one. The execution-horizon runs (examples/benchmark_inference.py) were
+# measured on their checkpoints: where the headline has no horizon rows, the horizon tables show the earlier one
+# (each table names the policy it shows) rather than nothing.
+EARLIER_HEADLINES = {"S": ("discrete:x0_s1half_sep_lr1e3_trail2",)}
 # A variant built on another variant is measured against that one (one change at a time), the rest against
 # `ABLATION_BASE`.
 VARIANT_BASES = {"discrete:x0_s1twothirds_flat": "discrete:x0_s1twothirds",
@@ -563,13 +570,15 @@ def horizon_table(rows: list[dict], success_rows: list[dict]) -> str:
     """Success against how many actions of each chunk run before the next prediction, for every (tier, set,
     budget, demonstrations) whose checkpoints of ours and of a peer were both evaluated at other `n_action_steps`
     (examples/benchmark_inference.py): the recorded rows give the trained value, the settings the others. Ours is
-    `HEADLINE[tier]`, or, for an inference-only headline variant (`INFERENCE_ONLY_OF`, like Tier S's `_trail2`), the
-    policy it shares its training with where only that one was measured; the table names the policy it shows."""
+    `HEADLINE[tier]`, or, for an inference-only headline variant (`INFERENCE_ONLY_OF`, like `_trail2`), the policy it
+    shares its training with where only that one was measured, or else the same for the tier's `EARLIER_HEADLINES`,
+    in order; the table names the policy it shows."""
     def run_of(r: dict) -> tuple:
         return r["tier"], r["tasks"], r["steps"], row_demos(r)
 
     def ours_candidates(tier: str) -> tuple[str, ...]:
-        return tuple(p for p in (HEADLINE[tier], INFERENCE_ONLY_OF.get(HEADLINE[tier])) if p)
+        headlines = (HEADLINE[tier], *EARLIER_HEADLINES.get(tier, ()))
+        return tuple(p for h in headlines for p in (h, INFERENCE_ONLY_OF.get(h)) if p)
 
     by_set: dict[tuple, dict[tuple, dict[str, list[float]]]] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
     horizon_seeds: dict[tuple, dict[str, set[int]]] = defaultdict(lambda: defaultdict(set))  # of the rows shown

@@ -6,6 +6,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 
+import benchmark_report  # noqa: E402
 from benchmark_report import (  # noqa: E402
     HEADLINE,
     INFERENCE_ONLY_OF,
@@ -478,14 +479,23 @@ def test_horizon_table_holds_ours_against_the_peers_at_each_number_of_actions_ru
     assert "| 8 | 70.0 (1 seed) | 60.0 (1 seed) | +10.0 |" in noisy
 
 
-def test_horizon_table_shows_the_training_an_inference_only_headline_shares_and_no_other_base():
-    def line(policy, seed, flags, mean):
-        return {"tier": "S", "tasks": "hard", "steps": 10, "policy": policy, "seed": seed, "setting": "s",
-                "flags": flags, "mean_success": mean, "recorded_mean_success": 0.0}
-    trained_as = INFERENCE_ONLY_OF[OURS]  # OURS only changes inference flags: its training is this policy's
-    recorded = [{**_row(p, 1, m, m), "tasks": "hard", "train_cmd": "lerobot-train --policy.n_action_steps=8"}
-                for p, m in ((trained_as, 80), ("act", 70))]
-    rows = [line(trained_as, 1, "--policy.n_action_steps=4", 90), line("act", 1, "--policy.n_action_steps=4", 60)]
+def _horizon_line(policy, seed, flags, mean):
+    return {"tier": "S", "tasks": "hard", "steps": 10, "policy": policy, "seed": seed, "setting": "s",
+            "flags": flags, "mean_success": mean, "recorded_mean_success": 0.0}
+
+
+def _horizon_recorded(*policy_means):
+    return [{**_row(p, 1, m, m), "tasks": "hard", "train_cmd": "lerobot-train --policy.n_action_steps=8"}
+            for p, m in policy_means]
+
+
+def test_horizon_table_shows_the_training_an_inference_only_headline_shares_and_no_other_base(monkeypatch):
+    inference_only, trained_as = next(iter(INFERENCE_ONLY_OF.items()))  # changes only inference flags
+    monkeypatch.setitem(HEADLINE, "S", inference_only)
+    monkeypatch.setattr(benchmark_report, "EARLIER_HEADLINES", {})
+    recorded = _horizon_recorded((trained_as, 80), ("act", 70))
+    rows = [_horizon_line(trained_as, 1, "--policy.n_action_steps=4", 90),
+            _horizon_line("act", 1, "--policy.n_action_steps=4", 60)]
     md = horizon_table(rows, recorded)
     assert f"| actions run per prediction | `{trained_as}` | `act` | `{trained_as}` minus best peer |" in md
     assert "| 4 | 90.0 (1 seed) | 60.0 (1 seed) | +30.0 |" in md
@@ -498,6 +508,21 @@ def test_horizon_table_shows_the_training_an_inference_only_headline_shares_and_
                   for r in recorded]
     assert "Not measured yet" in horizon_table(v_rows, v_recorded)
 
+
+def test_horizon_table_falls_back_to_an_earlier_headline_by_name_and_prefers_the_present_one(monkeypatch):
+    monkeypatch.setitem(HEADLINE, "S", "discrete:new")
+    monkeypatch.setattr(benchmark_report, "EARLIER_HEADLINES", {"S": ("discrete:old",)})
+    recorded = _horizon_recorded(("discrete:old", 80), ("discrete:new", 85), ("act", 70))
+    rows = [_horizon_line("discrete:old", 1, "--policy.n_action_steps=4", 90),
+            _horizon_line("act", 1, "--policy.n_action_steps=4", 60)]
+    md = horizon_table(rows, recorded)
+    assert "| actions run per prediction | `discrete:old` | `act` | `discrete:old` minus best peer |" in md
+    assert "| 4 | 90.0 (1 seed) | 60.0 (1 seed) | +30.0 |" in md
+    md = horizon_table(rows + [_horizon_line("discrete:new", 1, "--policy.n_action_steps=4", 75)], recorded)
+    assert "| actions run per prediction | `discrete:new` | `act` | `discrete:new` minus best peer |" in md
+    assert "| 4 | 75.0 (1 seed) | 60.0 (1 seed) | +15.0 |" in md
+    monkeypatch.setattr(benchmark_report, "EARLIER_HEADLINES", {})  # no earlier headline: nothing of ours to show
+    assert "Not measured yet" in horizon_table(rows, recorded)
 
 def _diagnosed_run(tasks: str, steps: int, seed: int, task: str, date: str) -> tuple[list[dict], str]:
     """A success row of ours whose lerobot-eval ran 2 episodes per task from env seed 1000 (`task` at 50 %), in a
