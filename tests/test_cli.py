@@ -33,7 +33,10 @@ def run(cmd: list[str], env_extra: dict | None = None, timeout: int = 900, refus
         out, _ = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
-        out, _ = proc.communicate()
+        try:
+            out, _ = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:  # a torchrun rank runs in a session of its own and still holds the pipe
+            out = "(no output: a process outside the killed group still holds its output pipe)"
         pytest.fail(f"{' '.join(cmd)} still running after {timeout} s, killed:\n{out[-6000:]}")
     if refused:
         assert proc.returncode != 0, f"{' '.join(cmd)} was expected to be refused:\n{out[-6000:]}"
