@@ -442,10 +442,15 @@ def test_skill_composition_compares_with_the_row_of_the_run_that_held_the_checkp
     assert "| drawer-open-v3 | 70 % | n/a |" in composition_table(composition, rows)
 
 
+def _horizon_line(policy, seed, flags, mean, tasks="hard"):
+    """A row of examples/benchmark_inference.py: one seed's checkpoint evaluated at other inference `flags`."""
+    return {"tier": "S", "tasks": tasks, "steps": 10, "policy": policy, "seed": seed, "setting": "s",
+            "flags": flags, "mean_success": mean, "recorded_mean_success": 0.0}
+
+
 def test_horizon_table_holds_ours_against_the_peers_at_each_number_of_actions_run_per_prediction():
     def line(policy, seed, flags, mean):
-        return {"tier": "S", "tasks": "reach-v3,push-v3", "steps": 10, "policy": policy, "seed": seed,
-                "setting": "s", "flags": flags, "mean_success": mean, "recorded_mean_success": 0.0}
+        return _horizon_line(policy, seed, flags, mean, tasks="reach-v3,push-v3")
     recorded = [{**_row(p, seed, m, m), "train_cmd": "lerobot-train --policy.n_action_steps=8"}
                 for p, seed, m in ((OURS, 1, 80), (OURS, 2, 90), ("act", 1, 70), ("act", 2, 70), (OURS, 3, 0))]
     ens = "--policy.n_action_steps=1 --policy.temporal_ensemble_coeff=0.01"
@@ -477,11 +482,6 @@ def test_horizon_table_holds_ours_against_the_peers_at_each_number_of_actions_ru
     assert "| 4 | 85.0 (2 seeds) | 85.0 (2 seeds) | +0.0 |" in plain
     assert "| 4 | 50.0 (1 seed) | 40.0 (1 seed) | +10.0 |" in noisy
     assert "| 8 | 70.0 (1 seed) | 60.0 (1 seed) | +10.0 |" in noisy
-
-
-def _horizon_line(policy, seed, flags, mean):
-    return {"tier": "S", "tasks": "hard", "steps": 10, "policy": policy, "seed": seed, "setting": "s",
-            "flags": flags, "mean_success": mean, "recorded_mean_success": 0.0}
 
 
 def _horizon_recorded(*policy_means):
@@ -523,6 +523,7 @@ def test_horizon_table_falls_back_to_an_earlier_headline_by_name_and_prefers_the
     assert "| 4 | 75.0 (1 seed) | 60.0 (1 seed) | +15.0 |" in md
     monkeypatch.setattr(benchmark_report, "EARLIER_HEADLINES", {})  # no earlier headline: nothing of ours to show
     assert "Not measured yet" in horizon_table(rows, recorded)
+
 
 def _diagnosed_run(tasks: str, steps: int, seed: int, task: str, date: str) -> tuple[list[dict], str]:
     """A success row of ours whose lerobot-eval ran 2 episodes per task from env seed 1000 (`task` at 50 %), in a

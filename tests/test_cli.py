@@ -26,7 +26,8 @@ def run(cmd: list[str], env_extra: dict | None = None, timeout: int = 900, refus
     # The CLIs installed next to this interpreter, whether or not its environment is activated.
     path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl", "PATH": path, **(env_extra or {})}
-    # Its own session, so that on a timeout the whole group goes (`accelerate launch` leaves its ranks behind).
+    # Its own session, so that on a timeout the whole group goes (torchrun's ranks run in sessions of their own, so
+    # one that outlives its launcher is not in that group: the wait for the output after the kill is bounded).
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
                             start_new_session=True)
     try:
